@@ -1,0 +1,1 @@
+"""ROS 2 nodes of the package. Import a node module explicitly; this package imports none."""

@@ -1,0 +1,1 @@
+"""Discrete element method (DEM) engine for granular material."""

@@ -1,0 +1,323 @@
+"""The linear contact model of Cundall and Strack, as PFC 5.0 implements it (thesis 3.7-3.22).
+
+One small compiled function, :func:`linear_contact_force`, evaluates a single contact from its
+geometry, relative velocity and history; the loops in :mod:`dragline_sim.dem.forces` apply it to
+ball-ball and ball-facet contacts alike. The model's parameters travel to compiled code as a flat
+float64 vector (see ``P_*`` indices) built by :meth:`LinearContactModel.as_array`.
+
+Conventions (differ in sign from the thesis, see :mod:`dragline_sim.symbols`): ``overlap > 0`` in
+contact; ``normal`` points from body 1 towards body 2; forces returned act on body 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from dragline_sim.errors import ConfigError
+
+# --- indices into the parameter vector -------------------------------------------------------
+P_EFFECTIVE_MODULUS = 0  # E* (Pa); used when P_STIFFNESS_FROM_MODULUS == 1
+P_STIFFNESS_RATIO = 1  # k* (-)
+P_NORMAL_STIFFNESS = 2  # k_n (N/m); used when P_STIFFNESS_FROM_MODULUS == 0
+P_SHEAR_STIFFNESS = 3  # k_s (N/m)
+P_FRICTION = 4  # mu (-); inf disables the Coulomb limit
+P_NORMAL_DAMPING_RATIO = 5  # beta_n (-)
+P_SHEAR_DAMPING_RATIO = 6  # beta_s (-)
+P_NORMAL_DAMPING_RATE = 7  # gamma_n (1/s): adds gamma_n * m_c to the normal dashpot
+P_SHEAR_DAMPING_RATE = 8  # gamma_s (1/s)
+P_STIFFNESS_FROM_MODULUS = 9  # 1: k from E*, k* by 3.19-3.22; 0: constant k_n, k_s
+P_INCREMENTAL_NORMAL = 10  # 1: incremental normal spring, 0: absolute (3.12)
+P_NO_TENSION_NORMAL_DASHPOT = 11  # 1: "no-tension normal", 0: "full normal" (3.13)
+P_SLIP_CUT_SHEAR_DASHPOT = 12  # 1: "slip-cut", 0: "full shear" (3.13)
+N_PARAMS = 13
+
+# --- contact history: one row per contact, float64 columns -----------------------------------
+HISTORY_FIELDS = ("shear_x", "shear_y", "shear_z", "normal_force", "overlap", "sliding")
+H_SHEAR = 0  # 0..2: linear shear force on body 1 (N)
+H_NORMAL_FORCE = 3  # linear normal force magnitude (N), for the incremental normal spring
+H_OVERLAP = 4  # overlap at the previous step (m); negative = gap; NaN = no previous step
+H_SLIDING = 5  # 1.0 when the contact slid at the last step
+N_HISTORY = 6
+
+
+def new_history(n: int) -> np.ndarray:
+    """An empty history table of ``n`` contacts, shape (n, N_HISTORY)."""
+    history = np.zeros((n, N_HISTORY))
+    history[:, H_OVERLAP] = np.nan
+    return history
+
+
+@dataclass(frozen=True)
+class LinearContactModel:
+    """Parameters of the linear model for one kind of contact (ball-ball or ball-facet).
+
+    Stiffness is given either as ``effective_modulus`` (E*, Pa) with ``stiffness_ratio`` (k*),
+    so that k_n = A E*/L and k_s = k_n/k* with A, L per eq. 3.21-3.22; or directly as
+    ``normal_stiffness``/``shear_stiffness`` (N/m), as LIGGGHTS's ``hooke/stiffness`` does.
+    Dashpot coefficient: c = 2 beta sqrt(m_c k) + gamma m_c (beta: critical-damping ratio;
+    gamma: damping rate in 1/s, to match codes that scale damping by mass).
+    """
+
+    effective_modulus: float | None = None
+    stiffness_ratio: float = 1.0
+    normal_stiffness: float | None = None
+    shear_stiffness: float | None = None
+    friction: float = 0.5
+    normal_damping_ratio: float = 0.0
+    shear_damping_ratio: float = 0.0
+    normal_damping_rate: float = 0.0
+    shear_damping_rate: float = 0.0
+    normal_spring: str = "absolute"  # "absolute" | "incremental"
+    normal_dashpot: str = "full"  # "full" | "no_tension"
+    shear_dashpot: str = "full"  # "full" | "slip_cut"
+
+    def __post_init__(self) -> None:
+        by_modulus = self.effective_modulus is not None
+        by_stiffness = self.normal_stiffness is not None
+        if by_modulus == by_stiffness:
+            raise ConfigError(
+                "give either effective_modulus (E*, Pa) or normal_stiffness (k_n, N/m), not "
+                f"both or neither (got E*={self.effective_modulus}, k_n={self.normal_stiffness})"
+            )
+        positive = {"stiffness_ratio": self.stiffness_ratio}
+        if by_modulus:
+            positive["effective_modulus"] = self.effective_modulus
+        else:
+            positive["normal_stiffness"] = self.normal_stiffness
+            if self.shear_stiffness is not None and self.shear_stiffness < 0:
+                raise ConfigError(f"shear_stiffness must be >= 0, got {self.shear_stiffness}")
+        for name, value in positive.items():
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be positive and finite, got {value}")
+        if not self.friction >= 0:
+            raise ConfigError(f"friction must be >= 0 (inf for no limit), got {self.friction}")
+        for name in ("normal_damping_ratio", "shear_damping_ratio"):
+            value = getattr(self, name)
+            if not 0 <= value < 1:
+                raise ConfigError(f"{name} must be in [0, 1), got {value}")
+        for name in ("normal_damping_rate", "shear_damping_rate"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
+        choices = {
+            "normal_spring": ("absolute", "incremental"),
+            "normal_dashpot": ("full", "no_tension"),
+            "shear_dashpot": ("full", "slip_cut"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+
+    @classmethod
+    def from_config(cls, config: dict) -> LinearContactModel:
+        """Build from a TOML table; unknown keys are an error (typos must not pass silently)."""
+        known = set(cls.__dataclass_fields__)
+        unknown = set(config) - known
+        if unknown:
+            raise ConfigError(f"unknown contact keys {sorted(unknown)}; valid: {sorted(known)}")
+        return cls(**config)
+
+    def as_array(self) -> np.ndarray:
+        """The parameter vector read by compiled code, shape (N_PARAMS,)."""
+        p = np.zeros(N_PARAMS)
+        by_modulus = self.effective_modulus is not None
+        p[P_STIFFNESS_FROM_MODULUS] = 1.0 if by_modulus else 0.0
+        p[P_EFFECTIVE_MODULUS] = self.effective_modulus if by_modulus else 0.0
+        p[P_STIFFNESS_RATIO] = self.stiffness_ratio
+        if not by_modulus:
+            p[P_NORMAL_STIFFNESS] = self.normal_stiffness
+            ks = self.shear_stiffness
+            p[P_SHEAR_STIFFNESS] = (
+                self.normal_stiffness / self.stiffness_ratio if ks is None else ks
+            )
+        p[P_FRICTION] = self.friction
+        p[P_NORMAL_DAMPING_RATIO] = self.normal_damping_ratio
+        p[P_SHEAR_DAMPING_RATIO] = self.shear_damping_ratio
+        p[P_NORMAL_DAMPING_RATE] = self.normal_damping_rate
+        p[P_SHEAR_DAMPING_RATE] = self.shear_damping_rate
+        p[P_INCREMENTAL_NORMAL] = 1.0 if self.normal_spring == "incremental" else 0.0
+        p[P_NO_TENSION_NORMAL_DASHPOT] = 1.0 if self.normal_dashpot == "no_tension" else 0.0
+        p[P_SLIP_CUT_SHEAR_DASHPOT] = 1.0 if self.shear_dashpot == "slip_cut" else 0.0
+        return p
+
+    def self_stiffness(self, radius: np.ndarray, facet: bool = False) -> np.ndarray:
+        """Largest of (k_n, k_s) (N/m) per ball (N,) against an equal ball, or against a facet."""
+        radius = np.asarray(radius, dtype=float)
+        if self.effective_modulus is None:
+            ks = self.shear_stiffness
+            ks = self.normal_stiffness / self.stiffness_ratio if ks is None else ks
+            return np.full(radius.shape, max(self.normal_stiffness, ks))
+        length = radius if facet else 2.0 * radius
+        kn = math.pi * radius**2 * self.effective_modulus / length
+        return kn * max(1.0, 1.0 / self.stiffness_ratio)
+
+    def stiffness(self, radius_1: float, radius_2: float | None = None) -> tuple[float, float]:
+        """(k_n, k_s) in N/m for a ball-ball contact, or ball-facet when ``radius_2`` is None."""
+        r2 = math.inf if radius_2 is None else radius_2
+        kn, ks = contact_stiffness(self.as_array(), radius_1, r2)
+        return float(kn), float(ks)
+
+
+@njit(cache=True, inline="always")
+def contact_stiffness(params: np.ndarray, radius_1: float, radius_2: float) -> tuple:
+    """(k_n, k_s) for a contact. ``radius_2 = inf`` marks a ball-facet contact.
+
+    Eq. 3.19-3.22: A = pi r^2 with r = min(R1, R2) (ball-ball) or R1 (ball-facet);
+    L = R1 + R2 (ball-ball) or R1 (ball-facet); k_n = A E*/L; k_s = k_n/k*.
+    """
+    if params[P_STIFFNESS_FROM_MODULUS] == 0.0:
+        return params[P_NORMAL_STIFFNESS], params[P_SHEAR_STIFFNESS]
+    if math.isinf(radius_2):
+        r = radius_1
+        length = radius_1
+    else:
+        r = min(radius_1, radius_2)
+        length = radius_1 + radius_2
+    kn = math.pi * r * r * params[P_EFFECTIVE_MODULUS] / length
+    return kn, kn / params[P_STIFFNESS_RATIO]
+
+
+@njit(cache=True, inline="always")
+def contact_mass(mass_1: float, mass_2: float) -> float:
+    """m_c of eq. 3.14. ``mass_2 = inf`` marks a ball-facet contact (m_c = m1).
+
+    The thesis prints m1/(m1+m2) for ball-ball, which is dimensionless; the physically correct
+    reduced mass m1 m2/(m1+m2) is used here (it gives the analytic restitution of a pair).
+    """
+    if math.isinf(mass_2):
+        return mass_1
+    return mass_1 * mass_2 / (mass_1 + mass_2)
+
+
+@njit(cache=True, inline="always")
+def linear_contact_force(
+    overlap: float,
+    nx: float,
+    ny: float,
+    nz: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    radius_1: float,
+    radius_2: float,
+    mass_1: float,
+    mass_2: float,
+    params: np.ndarray,
+    history: np.ndarray,
+    dt: float,
+) -> tuple:
+    """One contact of the linear model; updates ``history`` (shape (N_HISTORY,)) in place.
+
+    overlap: R1 + R2 - distance (m), > 0 in contact; (nx, ny, nz): unit normal from body 1 to
+    body 2; (vx, vy, vz): velocity of body 2 relative to body 1 at the contact point (m/s);
+    radius_2 / mass_2 = inf for a facet; dt: time step (s).
+
+    Returns (fx, fy, fz, strain_energy, slip_work, dashpot_work): the total contact force on body
+    1 (N), the spring energy now stored in the contact (J, eq. 3.15) and this step's increments of
+    slip (3.16-3.17) and dashpot (3.18) work (J, >= 0).
+    """
+    previous_overlap = history[H_OVERLAP]
+    history[H_OVERLAP] = overlap
+    if overlap <= 0.0:
+        history[H_SHEAR] = 0.0
+        history[H_SHEAR + 1] = 0.0
+        history[H_SHEAR + 2] = 0.0
+        history[H_NORMAL_FORCE] = 0.0
+        history[H_SLIDING] = 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+
+    kn, ks = contact_stiffness(params, radius_1, radius_2)
+    mc = contact_mass(mass_1, mass_2)
+
+    # Eq. 3.11: when the contact formed during this step, only the part alpha of the step's
+    # relative motion happened in contact.
+    alpha = 1.0
+    if previous_overlap < 0.0:
+        alpha = overlap / (overlap - previous_overlap)
+    elif math.isnan(previous_overlap):
+        previous_overlap = 0.0
+
+    # Normal and tangential parts of the relative velocity; approach speed is positive.
+    vn_rel = vx * nx + vy * ny + vz * nz
+    approach_speed = -vn_rel
+    tx = vx - vn_rel * nx
+    ty = vy - vn_rel * ny
+    tz = vz - vn_rel * nz
+
+    # Linear normal force magnitude (compressive >= 0), eq. 3.12.
+    if params[P_INCREMENTAL_NORMAL] != 0.0:
+        fn_linear = history[H_NORMAL_FORCE] + kn * alpha * (overlap - previous_overlap)
+        fn_linear = max(fn_linear, 0.0)
+    else:
+        fn_linear = kn * overlap
+    history[H_NORMAL_FORCE] = fn_linear
+
+    # Shear spring: rotate the old force into the current tangent plane keeping its magnitude,
+    # then add the increment k_s * (alpha * relative tangential displacement).
+    sx = history[H_SHEAR]
+    sy = history[H_SHEAR + 1]
+    sz = history[H_SHEAR + 2]
+    old_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if old_mag > 0.0:
+        s_dot_n = sx * nx + sy * ny + sz * nz
+        sx -= s_dot_n * nx
+        sy -= s_dot_n * ny
+        sz -= s_dot_n * nz
+        new_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
+        if new_mag > 0.0:
+            scale = old_mag / new_mag
+            sx *= scale
+            sy *= scale
+            sz *= scale
+    old_sx, old_sy, old_sz = sx, sy, sz
+    dsx = alpha * tx * dt
+    dsy = alpha * ty * dt
+    dsz = alpha * tz * dt
+    sx += ks * dsx
+    sy += ks * dsy
+    sz += ks * dsz
+    trial = math.sqrt(sx * sx + sy * sy + sz * sz)
+    slip_limit = params[P_FRICTION] * fn_linear
+    sliding = trial > slip_limit
+    slip_work = 0.0
+    if sliding:
+        scale = slip_limit / trial
+        sx *= scale
+        sy *= scale
+        sz *= scale
+        # Eq. 3.16-3.17: the part of the increment that was not taken up by the spring slipped.
+        if ks > 0.0:
+            slip_x = dsx - (sx - old_sx) / ks
+            slip_y = dsy - (sy - old_sy) / ks
+            slip_z = dsz - (sz - old_sz) / ks
+            slip_work = 0.5 * (
+                (old_sx + sx) * slip_x + (old_sy + sy) * slip_y + (old_sz + sz) * slip_z
+            )
+    history[H_SHEAR] = sx
+    history[H_SHEAR + 1] = sy
+    history[H_SHEAR + 2] = sz
+    history[H_SLIDING] = 1.0 if sliding else 0.0
+
+    # Dashpots, eq. 3.13.
+    cn = 2.0 * params[P_NORMAL_DAMPING_RATIO] * math.sqrt(mc * kn)
+    cn += params[P_NORMAL_DAMPING_RATE] * mc
+    fn_dashpot = cn * approach_speed
+    if params[P_NO_TENSION_NORMAL_DASHPOT] != 0.0:
+        fn_dashpot = max(fn_dashpot, -fn_linear)
+    cs = 2.0 * params[P_SHEAR_DAMPING_RATIO] * math.sqrt(mc * ks)
+    cs += params[P_SHEAR_DAMPING_RATE] * mc
+    if sliding and params[P_SLIP_CUT_SHEAR_DASHPOT] != 0.0:
+        cs = 0.0
+    dashpot_work = (fn_dashpot * approach_speed + cs * (tx * tx + ty * ty + tz * tz)) * dt
+
+    fn_total = fn_linear + fn_dashpot
+    fx = -fn_total * nx + sx + cs * tx
+    fy = -fn_total * ny + sy + cs * ty
+    fz = -fn_total * nz + sz + cs * tz
+    strain = 0.5 * fn_linear * fn_linear / kn
+    if ks > 0.0:
+        strain += 0.5 * (sx * sx + sy * sy + sz * sz) / ks
+    return fx, fy, fz, strain, slip_work, dashpot_work

@@ -1,0 +1,593 @@
+"""The host loop: owns the particle state and boundaries, calls the compiled kernels each step.
+
+Typical use::
+
+    sim = Simulation(position, radius, density=2500.0,
+                     ball_model=LinearContactModel(effective_modulus=1e8, friction=0.5),
+                     planes=box_walls((0, 0, 0), (0.4, 0.4, 1.0)))
+    sim.run(10_000, progress=True)
+    sim.energies(), sim.boundary_forces(), sim.save_checkpoint("run/state.npz")
+
+A step (velocity Verlet): half kick + drift (kernel ``kick_drift``), move boundaries, rebuild the
+neighbour lists when any particle moved more than half the skin, contact forces (ball-ball pairs,
+then planes and mesh facets), second half kick with the blow-up check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from dragline_sim.dem import forces, integrate, neighbours
+from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh
+from dragline_sim.dem.contact import N_HISTORY, LinearContactModel, new_history
+from dragline_sim.errors import (
+    CheckpointError,
+    ConfigError,
+    DraglineSimError,
+    SimulationBlowUpError,
+)
+
+CHECKPOINT_VERSION = 1
+
+# Arrays that make up the dynamic state; a checkpoint stores exactly these.
+_STATE_ARRAYS = (
+    "position",
+    "velocity",
+    "spin",
+    "radius",
+    "mass",
+    "inertia",
+    "force",
+    "torque",
+    "row_start",
+    "pair_j",
+    "col_start",
+    "col_pair",
+    "history",
+    "position_at_build",
+    "mesh_vertices_at_build",
+    "cand_start",
+    "cand_tri",
+    "slot_key",
+    "slot_history",
+    "slot_normal",
+    "slot_body",
+    "slot_force",
+    "slot_point",
+    "strain_energy",
+    "slip_work",
+    "dashpot_work",
+    "boundary_work",
+    "plane_point",
+    "plane_normal",
+    "plane_velocity",
+)
+
+
+class Simulation:
+    """A DEM run of spheres against planes and triangle meshes.
+
+    position (N, 3) m; radius (N,) m; density kg/m^3 (scalar or (N,)); velocity/spin (N, 3) m/s,
+    rad/s. ball_model: ball-ball contacts; wall_model: ball-facet contacts of boundaries without
+    their own model (default: ball_model). dt: time step (s), default time_step_safety times the
+    critical step sqrt(m/k). skin: Verlet skin (m), default 0.4 mean radius. speed_limit: a
+    particle faster than this (m/s) stops the run as a blow-up (default: half the smallest
+    radius per step). facet_slots: most facet contacts one ball keeps at once.
+    """
+
+    def __init__(
+        self,
+        position: np.ndarray,
+        radius: np.ndarray,
+        density: float | np.ndarray,
+        *,
+        ball_model: LinearContactModel,
+        wall_model: LinearContactModel | None = None,
+        velocity: np.ndarray | None = None,
+        spin: np.ndarray | None = None,
+        planes: Sequence[Plane] = (),
+        meshes: Sequence[TriangleMesh] = (),
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        dt: float | None = None,
+        time_step_safety: float = 0.2,
+        skin: float | None = None,
+        local_damping: float = 0.0,
+        speed_limit: float | None = None,
+        facet_slots: int = 8,
+        threads: int | None = None,
+    ) -> None:
+        if threads is not None:
+            numba.set_num_threads(int(threads))
+        position = np.array(position, dtype=float, order="C")
+        n = position.shape[0]
+        if position.ndim != 2 or position.shape[1] != 3:
+            raise ConfigError(f"position must have shape (N, 3), got {position.shape}")
+        radius = np.array(np.broadcast_to(np.asarray(radius, dtype=float), (n,)), order="C")
+        density = np.broadcast_to(np.asarray(density, dtype=float), (n,))
+        for name, array in (("position", position), ("radius", radius), ("density", density)):
+            if not np.all(np.isfinite(array)):
+                raise ConfigError(
+                    f"{name} holds NaN or inf (first at {np.argmin(np.isfinite(array))})"
+                )
+        if n and (radius.min() <= 0 or density.min() <= 0):
+            raise ConfigError("radii and densities must be positive")
+        if not 0 <= local_damping < 1:
+            raise ConfigError(f"local_damping must be in [0, 1), got {local_damping}")
+        self.ball_model = ball_model
+        self.wall_model = wall_model or ball_model
+        self.planes = list(planes)
+        self.meshes = list(meshes)
+        self.gravity = np.asarray(gravity, dtype=float).reshape(3)
+        self.local_damping = float(local_damping)
+        self.time = 0.0
+        self.step_count = 0
+        self.rebuilds = 0
+
+        self.position = position
+        self.radius = radius
+        self.mass = np.ascontiguousarray(4.0 / 3.0 * math.pi * radius**3 * density)
+        self.inertia = 0.4 * self.mass * radius**2
+        self.velocity = _field(velocity, n, "velocity")
+        self.spin = _field(spin, n, "spin")
+        self.force = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.strain_energy = np.zeros(n)
+        self.slip_work = np.zeros(n)
+        self.dashpot_work = np.zeros(n)
+        self.boundary_work = np.zeros(n)
+
+        self.plane_point = np.array([p.point for p in self.planes], dtype=float).reshape(-1, 3)
+        self.plane_normal = np.array([p.normal for p in self.planes], dtype=float).reshape(-1, 3)
+        self.plane_velocity = np.array([p.velocity for p in self.planes], dtype=float).reshape(
+            -1, 3
+        )
+        self._body_params = np.array(
+            [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
+        ).reshape(-1, len(self.ball_model.as_array()))
+        self._ball_params = self.ball_model.as_array()
+        self._prepare_meshes()
+
+        self.dt = float(dt) if dt is not None else time_step_safety * self.critical_time_step()
+        if not (self.dt > 0 and math.isfinite(self.dt)):
+            raise ConfigError(f"time step must be positive and finite, got {self.dt}")
+        mean_radius = float(radius.mean()) if n else 1.0
+        self.skin = float(skin) if skin is not None else 0.4 * mean_radius
+        min_radius = float(radius.min()) if n else 1.0
+        self.speed_limit = speed_limit or 0.5 * min_radius / self.dt
+
+        self.slot_key = np.full((n, facet_slots), forces.KEY_EMPTY, dtype=np.int64)
+        self.slot_history = np.zeros((n, facet_slots, N_HISTORY))
+        self.slot_normal = np.zeros((n, facet_slots, 3))
+        self.slot_body = np.full((n, facet_slots), -1, dtype=np.int64)
+        self.slot_force = np.zeros((n, facet_slots, 3))
+        self.slot_point = np.zeros((n, facet_slots, 3))
+        self.history = new_history(0)
+        self._rebuild(first=True)
+        self._compute_forces()
+
+    # --- set-up ---------------------------------------------------------------------------
+    def _prepare_meshes(self) -> None:
+        """Concatenate meshes into global vertex/face/edge arrays for the facet kernel."""
+        faces, face_edges, face_mesh = [], [], []
+        v_offset = e_offset = 0
+        for m, mesh in enumerate(self.meshes):
+            faces.append(mesh.faces + v_offset)
+            face_edges.append(mesh.face_edges + e_offset)
+            face_mesh.append(np.full(len(mesh.faces), m, dtype=np.int64))
+            v_offset += len(mesh.vertices)
+            e_offset += len(mesh.edges)
+        self._faces = np.ascontiguousarray(
+            np.concatenate(faces) if faces else np.zeros((0, 3), np.int64)
+        )
+        self._face_edges = np.ascontiguousarray(
+            np.concatenate(face_edges) if face_edges else np.zeros((0, 3), np.int64)
+        )
+        self._face_mesh = np.concatenate(face_mesh) if face_mesh else np.zeros(0, np.int64)
+        self._update_meshes()
+        self.mesh_vertices_at_build = self._vertices.copy()
+
+    def _update_meshes(self) -> None:
+        m = len(self.meshes)
+        self.mesh_velocity = np.zeros((m, 3))
+        self.mesh_spin = np.zeros((m, 3))
+        self.mesh_center = np.zeros((m, 3))
+        vertices = []
+        for k, mesh in enumerate(self.meshes):
+            rotation, translation, velocity, spin = mesh.motion.state(self.time)
+            center = mesh.motion.center
+            vertices.append((mesh.vertices - center) @ rotation.T + center + translation)
+            self.mesh_velocity[k] = velocity
+            self.mesh_spin[k] = spin
+            self.mesh_center[k] = center + translation
+        self._vertices = np.ascontiguousarray(
+            np.concatenate(vertices) if vertices else np.zeros((0, 3))
+        )
+        if len(self._faces):
+            tri = self._vertices[self._faces]
+            normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            self._face_normal = np.ascontiguousarray(
+                normal / np.linalg.norm(normal, axis=1)[:, None]
+            )
+        else:
+            self._face_normal = np.zeros((0, 3))
+
+    def critical_time_step(self) -> float:
+        """sqrt(m/k) minimised over particles, k the stiffest ball-ball or ball-facet spring."""
+        ball = self.ball_model.self_stiffness(self.radius)
+        wall = np.zeros(len(self.radius))
+        for model in {b.model or self.wall_model for b in [*self.planes, *self.meshes]}:
+            wall = np.maximum(wall, model.self_stiffness(self.radius, facet=True))
+        return integrate.critical_time_step(self.mass, self.radius, ball, wall)
+
+    # --- stepping ---------------------------------------------------------------------------
+    def _rebuild(self, first: bool = False) -> None:
+        row_start, pair_j, col_start, col_pair = neighbours.build_pair_list(
+            self.position, self.radius, self.skin
+        )
+        if first:
+            self.history = new_history(len(pair_j))
+        else:
+            self.history = neighbours.carry_history(
+                self.row_start, self.pair_j, self.history, row_start, pair_j
+            )
+        self.row_start, self.pair_j, self.col_start, self.col_pair = (
+            row_start,
+            pair_j,
+            col_start,
+            col_pair,
+        )
+        n_pairs = len(pair_j)
+        self._pair_force = np.zeros((n_pairs, 3))
+        self._pair_torque_i = np.zeros((n_pairs, 3))
+        self._pair_torque_j = np.zeros((n_pairs, 3))
+        self.position_at_build = self.position.copy()
+        self.mesh_vertices_at_build = self._vertices.copy()
+        triangles = self._vertices[self._faces] if len(self._faces) else np.zeros((0, 3, 3))
+        self.cand_start, self.cand_tri = neighbours.build_triangle_candidates(
+            self.position, self.radius, triangles, self.skin
+        )
+        self.rebuilds += 1
+
+    def _compute_forces(self) -> None:
+        forces.pair_forces(
+            self.position,
+            self.velocity,
+            self.spin,
+            self.radius,
+            self.mass,
+            self.row_start,
+            self.pair_j,
+            self.history,
+            self._ball_params,
+            self.dt,
+            self._pair_force,
+            self._pair_torque_i,
+            self._pair_torque_j,
+            self.strain_energy,
+            self.slip_work,
+            self.dashpot_work,
+        )
+        forces.gather_pair_forces(
+            self.row_start,
+            self.col_start,
+            self.col_pair,
+            self._pair_force,
+            self._pair_torque_i,
+            self._pair_torque_j,
+            self.force,
+            self.torque,
+        )
+        if len(self.plane_point) or len(self._faces):
+            errors = forces.facet_forces(
+                self.position,
+                self.velocity,
+                self.spin,
+                self.radius,
+                self.mass,
+                self.dt,
+                self.plane_point,
+                self.plane_normal,
+                self.plane_velocity,
+                self._vertices,
+                self._faces,
+                self._face_edges,
+                self._face_mesh,
+                self._face_normal,
+                self.mesh_velocity,
+                self.mesh_spin,
+                self.mesh_center,
+                self.cand_start,
+                self.cand_tri,
+                self._body_params,
+                self.slot_key,
+                self.slot_history,
+                self.slot_normal,
+                self.slot_body,
+                self.slot_force,
+                self.slot_point,
+                self.force,
+                self.torque,
+                self.strain_energy,
+                self.slip_work,
+                self.dashpot_work,
+                self.boundary_work,
+            )
+            if errors:
+                raise DraglineSimError(
+                    f"step {self.step_count}: a particle touched more boundary facets than its "
+                    f"{self.slot_key.shape[1]} contact slots (error bits {errors}); pass a larger "
+                    "facet_slots, or coarsen the mesh where balls are smaller than its triangles"
+                )
+
+    def step(self, steps: int = 1) -> None:
+        """Advance ``steps`` time steps."""
+        for _ in range(int(steps)):
+            self._step()
+
+    def _step(self) -> None:
+        dt = self.dt
+        moved2 = integrate.kick_drift(
+            self.position,
+            self.velocity,
+            self.spin,
+            self.force,
+            self.torque,
+            self.mass,
+            self.inertia,
+            self.gravity,
+            dt,
+            self.local_damping,
+            self.position_at_build,
+        )
+        self.time += dt
+        if len(self.plane_point):
+            self.plane_point += self.plane_velocity * dt
+        rebuild = moved2 > (0.5 * self.skin) ** 2
+        if self.meshes:
+            self._update_meshes()
+            if len(self._vertices):
+                mesh_moved = np.max(np.abs(self._vertices - self.mesh_vertices_at_build))
+                rebuild = rebuild or math.sqrt(3.0) * mesh_moved > 0.5 * self.skin
+        if rebuild:
+            self._rebuild()
+        self._compute_forces()
+        bad = integrate.kick(
+            self.velocity,
+            self.spin,
+            self.force,
+            self.torque,
+            self.mass,
+            self.inertia,
+            self.gravity,
+            dt,
+            self.local_damping,
+            self.speed_limit,
+        )
+        self.step_count += 1
+        if bad:
+            speed = np.linalg.norm(self.velocity, axis=1)
+            worst = int(np.argmax(np.where(np.isfinite(speed), speed, np.inf)))
+            raise SimulationBlowUpError(
+                f"blow-up at step {self.step_count} (t = {self.time:.6g} s): {bad} particle(s) "
+                f"with NaN or speed over {self.speed_limit:.3g} m/s, first index {worst}. "
+                "Reduce dt (time_step_safety), check stiffness units, or look for overlapping "
+                "initial positions.",
+                step=self.step_count,
+                time_s=self.time,
+                particle_index=worst,
+            )
+
+    def run(
+        self,
+        steps: int,
+        *,
+        every: int = 0,
+        callback: Callable[[Simulation], None] | None = None,
+        progress: bool = False,
+        description: str = "DEM",
+    ) -> None:
+        """Advance ``steps`` steps, calling ``callback(self)`` every ``every`` steps."""
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, desc=description, unit="step", disable=not progress)
+        chunk = every if every > 0 else max(1, min(steps, 1000))
+        done = 0
+        with bar:
+            while done < steps:
+                k = min(chunk, steps - done)
+                self.step(k)
+                done += k
+                bar.update(k)
+                if callback is not None and every > 0:
+                    callback(self)
+
+    def scale_radii(self, factor: float | np.ndarray) -> None:
+        """Grow or shrink every radius by ``factor`` keeping densities (radius expansion).
+
+        Masses and inertias follow; stiffness from E* follows the new radii automatically.
+        """
+        density = self.mass / (4.0 / 3.0 * math.pi * self.radius**3)
+        self.radius = np.ascontiguousarray(self.radius * factor)
+        self.mass = np.ascontiguousarray(4.0 / 3.0 * math.pi * self.radius**3 * density)
+        self.inertia = 0.4 * self.mass * self.radius**2
+        self._rebuild()  # forces follow at the next step
+
+    def max_speed(self) -> float:
+        """Largest particle speed (m/s)."""
+        return float(np.sqrt((self.velocity**2).sum(axis=1).max())) if len(self.radius) else 0.0
+
+    # --- observables ------------------------------------------------------------------------
+    def energies(self) -> dict[str, float]:
+        """Energy terms (J). ``balance`` = kinetic + rotational + potential + strain + slip work
+        + dashpot work - boundary work: constant up to integration error (eq. 3.15-3.18)."""
+        kinetic, rotational, potential = integrate.mechanical_energy(
+            self.position, self.velocity, self.spin, self.mass, self.inertia, self.gravity
+        )
+        terms = {
+            "kinetic": kinetic,
+            "rotational": rotational,
+            "potential": potential,
+            "strain": float(self.strain_energy.sum()),
+            "slip_work": float(self.slip_work.sum()),
+            "dashpot_work": float(self.dashpot_work.sum()),
+            "boundary_work": float(self.boundary_work.sum()),
+        }
+        terms["balance"] = (
+            sum(v for k, v in terms.items() if k != "boundary_work") - terms["boundary_work"]
+        )
+        return terms
+
+    def boundary_forces(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Resultant (force (3,) N, moment (3,) N m) that the particles exert on each boundary.
+
+        Moments are about the plane's point, or the mesh's current motion centre.
+        """
+        reference = np.concatenate([self.plane_point, self.mesh_center]).reshape(-1, 3)
+        force, moment = forces.body_resultants(
+            self.slot_body, self.slot_force, self.slot_point, reference, len(reference)
+        )
+        names = [p.name for p in self.planes] + [m.name for m in self.meshes]
+        return {name: (force[k], moment[k]) for k, name in enumerate(names)}
+
+    def contact_count(self) -> int:
+        """Number of ball-ball contacts with positive overlap."""
+        from dragline_sim.dem.contact import H_OVERLAP
+
+        return int(np.count_nonzero(self.history[:, H_OVERLAP] > 0))
+
+    # --- checkpoint -------------------------------------------------------------------------
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """Write the whole state (particles, walls, meshes, contact history, time) to ``.npz``.
+
+        The file is written to a temporary name and renamed, so a crash never leaves a
+        half-written checkpoint in place of a good one.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {name: getattr(self, name) for name in _STATE_ARRAYS}
+        for k, mesh in enumerate(self.meshes):
+            arrays[f"mesh{k}_vertices"] = mesh.vertices
+            arrays[f"mesh{k}_faces"] = mesh.faces
+        meta = {
+            "version": CHECKPOINT_VERSION,
+            "time": self.time,
+            "step_count": self.step_count,
+            "rebuilds": self.rebuilds,
+            "dt": self.dt,
+            "skin": self.skin,
+            "speed_limit": self.speed_limit,
+            "local_damping": self.local_damping,
+            "gravity": self.gravity.tolist(),
+            "ball_model": dataclasses.asdict(self.ball_model),
+            "wall_model": dataclasses.asdict(self.wall_model),
+            "planes": [{"name": p.name, "model": _model_dict(p.model)} for p in self.planes],
+            "meshes": [
+                {"name": m.name, "model": _model_dict(m.model), "motion": _motion_dict(m.motion)}
+                for m in self.meshes
+            ],
+        }
+        arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, **arrays)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load_checkpoint(cls, path: str | Path, threads: int | None = None) -> Simulation:
+        """Resume from :meth:`save_checkpoint`; the continued run equals an uninterrupted one."""
+        path = Path(path)
+        try:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError, EOFError) as err:
+            raise CheckpointError(f"cannot read checkpoint {path}: {err}") from err
+        try:
+            meta = json.loads(arrays.pop("meta_json").tobytes().decode())
+        except (KeyError, ValueError) as err:
+            raise CheckpointError(f"{path} is not a dragline checkpoint (no metadata)") from err
+        if meta.get("version") != CHECKPOINT_VERSION:
+            raise CheckpointError(f"{path}: checkpoint version {meta.get('version')} unsupported")
+        missing = [name for name in _STATE_ARRAYS if name not in arrays]
+        if missing:
+            raise CheckpointError(f"{path} lacks arrays {missing}: truncated or foreign file")
+        planes = [
+            Plane(
+                point=arrays["plane_point"][k],
+                normal=arrays["plane_normal"][k],
+                velocity=arrays["plane_velocity"][k],
+                model=_model_from(p["model"]),
+                name=p["name"],
+            )
+            for k, p in enumerate(meta["planes"])
+        ]
+        meshes = [
+            TriangleMesh(
+                vertices=arrays[f"mesh{k}_vertices"],
+                faces=arrays[f"mesh{k}_faces"],
+                name=m["name"],
+                model=_model_from(m["model"]),
+                motion=RigidMotion(
+                    **{
+                        key: (None if v is None else np.asarray(v))
+                        for key, v in m["motion"].items()
+                    }
+                ),
+            )
+            for k, m in enumerate(meta["meshes"])
+        ]
+        sim = cls.__new__(cls)
+        if threads is not None:
+            numba.set_num_threads(int(threads))
+        sim.ball_model = LinearContactModel(**meta["ball_model"])
+        sim.wall_model = LinearContactModel(**meta["wall_model"])
+        sim.planes, sim.meshes = planes, meshes
+        sim.gravity = np.asarray(meta["gravity"], dtype=float)
+        sim.local_damping = meta["local_damping"]
+        sim.time, sim.step_count, sim.rebuilds = meta["time"], meta["step_count"], meta["rebuilds"]
+        sim.dt, sim.skin, sim.speed_limit = meta["dt"], meta["skin"], meta["speed_limit"]
+        for name in _STATE_ARRAYS:
+            setattr(sim, name, np.ascontiguousarray(arrays[name]))
+        sim._ball_params = sim.ball_model.as_array()
+        sim._body_params = np.array(
+            [(b.model or sim.wall_model).as_array() for b in [*planes, *meshes]]
+        ).reshape(-1, len(sim._ball_params))
+        build_vertices = sim.mesh_vertices_at_build
+        sim._prepare_meshes()
+        sim.mesh_vertices_at_build = build_vertices
+        n_pairs = len(sim.pair_j)
+        sim._pair_force = np.zeros((n_pairs, 3))
+        sim._pair_torque_i = np.zeros((n_pairs, 3))
+        sim._pair_torque_j = np.zeros((n_pairs, 3))
+        return sim
+
+
+def _field(value, n: int, name: str) -> np.ndarray:
+    if value is None:
+        return np.zeros((n, 3))
+    array = np.array(value, dtype=float, order="C").reshape(n, 3)
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{name} holds NaN or inf")
+    return array
+
+
+def _model_dict(model: LinearContactModel | None) -> dict | None:
+    return None if model is None else dataclasses.asdict(model)
+
+
+def _model_from(data: dict | None) -> LinearContactModel | None:
+    return None if data is None else LinearContactModel(**data)
+
+
+def _motion_dict(motion: RigidMotion) -> dict:
+    out = {}
+    for f in dataclasses.fields(motion):
+        value = getattr(motion, f.name)
+        out[f.name] = None if value is None else np.asarray(value).tolist()
+    return out

@@ -1,0 +1,486 @@
+"""Contact loops: apply the contact law to every ball-ball pair and every ball-facet contact.
+
+Both loops are race-free: the pair loop writes one force slot per pair (gathered per particle
+afterwards), the facet loop runs per particle over its own contact slots. Energies are kept per
+particle (instantaneous strain energy; cumulative slip, dashpot and boundary work) and summed by
+the engine when asked.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, linear_contact_force
+from dragline_sim.dem.geometry import FEATURE_EDGE_AB, FEATURE_FACE, closest_point_on_triangle
+
+# Error bits set by the compiled loops and decoded by the engine.
+ERROR_FACET_SLOTS = 1  # a particle touched more facets than it has history slots
+ERROR_FACET_CANDIDATES = 2  # too many mesh features within reach of one particle
+
+KEY_EMPTY = -1
+KEY_KIND_STRIDE = 1 << 40  # mesh feature keys: (kind + 1) * stride + global feature id
+MAX_MESH_CANDIDATES = 48
+NEAR_MARGIN = 0.1  # a facet within 0.1 R of a ball keeps a slot, so eq. 3.11 sees the gap
+
+
+@njit(cache=True, parallel=True)
+def pair_forces(
+    position,
+    velocity,
+    spin,
+    radius,
+    mass,
+    row_start,
+    pair_j,
+    history,
+    params,
+    dt,
+    pair_force,
+    pair_torque_i,
+    pair_torque_j,
+    strain_energy,
+    slip_work,
+    dashpot_work,
+):
+    """Ball-ball contacts of the half list. Writes pair_force (P, 3) (force on i), the torques
+    (P, 3) on i and j, strain_energy (N,) (J, rows of i), and adds to slip_work/dashpot_work (N,).
+    """
+    n = position.shape[0]
+    for i in prange(n):
+        ri = radius[i]
+        e_strain = 0.0
+        e_slip = 0.0
+        e_dashpot = 0.0
+        for p in range(row_start[i], row_start[i + 1]):
+            j = pair_j[p]
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            dz = position[j, 2] - position[i, 2]
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            rj = radius[j]
+            overlap = ri + rj - dist
+            if overlap <= 0.0:
+                linear_contact_force(
+                    overlap,
+                    1.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    ri,
+                    rj,
+                    mass[i],
+                    mass[j],
+                    params,
+                    history[p],
+                    dt,
+                )
+                for d in range(3):
+                    pair_force[p, d] = 0.0
+                    pair_torque_i[p, d] = 0.0
+                    pair_torque_j[p, d] = 0.0
+                continue
+            nx, ny, nz = dx / dist, dy / dist, dz / dist
+            li = ri - 0.5 * overlap  # lever arms from each centre to the contact point
+            lj = rj - 0.5 * overlap
+            # velocity of j relative to i at the contact point
+            wi0, wi1, wi2 = spin[i, 0], spin[i, 1], spin[i, 2]
+            wj0, wj1, wj2 = spin[j, 0], spin[j, 1], spin[j, 2]
+            vx = (
+                velocity[j, 0]
+                - velocity[i, 0]
+                - lj * (wj1 * nz - wj2 * ny)
+                - li * (wi1 * nz - wi2 * ny)
+            )
+            vy = (
+                velocity[j, 1]
+                - velocity[i, 1]
+                - lj * (wj2 * nx - wj0 * nz)
+                - li * (wi2 * nx - wi0 * nz)
+            )
+            vz = (
+                velocity[j, 2]
+                - velocity[i, 2]
+                - lj * (wj0 * ny - wj1 * nx)
+                - li * (wi0 * ny - wi1 * nx)
+            )
+            fx, fy, fz, strain, slip, dashpot = linear_contact_force(
+                overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], params, history[p], dt
+            )
+            pair_force[p, 0] = fx
+            pair_force[p, 1] = fy
+            pair_force[p, 2] = fz
+            # torque = lever * n x f on both bodies (f on i; -f at -lj n on j gives lj n x f)
+            cx = ny * fz - nz * fy
+            cy = nz * fx - nx * fz
+            cz = nx * fy - ny * fx
+            pair_torque_i[p, 0] = li * cx
+            pair_torque_i[p, 1] = li * cy
+            pair_torque_i[p, 2] = li * cz
+            pair_torque_j[p, 0] = lj * cx
+            pair_torque_j[p, 1] = lj * cy
+            pair_torque_j[p, 2] = lj * cz
+            e_strain += strain
+            e_slip += slip
+            e_dashpot += dashpot
+        strain_energy[i] = e_strain
+        slip_work[i] += e_slip
+        dashpot_work[i] += e_dashpot
+
+
+@njit(cache=True, inline="always")
+def _tri_vertices(vertices, faces, t):
+    return vertices[faces[t, 0]], vertices[faces[t, 1]], vertices[faces[t, 2]]
+
+
+@njit(cache=True, parallel=True)
+def facet_forces(
+    position,
+    velocity,
+    spin,
+    radius,
+    mass,
+    dt,
+    plane_point,
+    plane_normal,
+    plane_velocity,
+    vertices,
+    faces,
+    face_edges,
+    face_mesh,
+    face_normal,
+    mesh_velocity,
+    mesh_spin,
+    mesh_center,
+    cand_start,
+    cand_tri,
+    body_params,
+    slot_key,
+    slot_history,
+    slot_normal,
+    slot_body,
+    slot_force,
+    slot_point,
+    force,
+    torque,
+    strain_energy,
+    slip_work,
+    dashpot_work,
+    boundary_work,
+):
+    """Ball-plane and ball-triangle contacts, per particle over its history slots.
+
+    Planes are bodies 0..W-1 and meshes W..W+M-1 (rows of body_params (B, N_PARAMS)).
+    Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), normal (N, S, 3),
+    body (N, S), force on the body (N, S, 3) and contact point (N, S, 3) for body resultants.
+    Adds the facet forces/torques to force/torque (N, 3), strain energy to strain_energy (N,), and
+    accumulates slip, dashpot and boundary work (N,) (J). Returns an ERROR_* bitmask.
+    """
+    n = position.shape[0]
+    n_planes = plane_point.shape[0]
+    n_slots = slot_key.shape[1]
+    slot_overflows = 0
+    candidate_overflows = 0
+    for i in prange(n):
+        r = radius[i]
+        xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
+        margin = NEAR_MARGIN * r
+        near = cand_start[i + 1] > cand_start[i]
+        for w in range(n_planes):
+            if near:
+                break
+            dist = (
+                (xi - plane_point[w, 0]) * plane_normal[w, 0]
+                + (yi - plane_point[w, 1]) * plane_normal[w, 1]
+                + (zi - plane_point[w, 2]) * plane_normal[w, 2]
+            )
+            near = dist < r + margin
+        if not near:  # fast path for the bulk: no boundary within reach
+            if slot_key[i, 0] != KEY_EMPTY:
+                for k in range(n_slots):
+                    slot_key[i, k] = KEY_EMPTY
+                    slot_body[i, k] = -1
+                    for d in range(3):
+                        slot_force[i, k, d] = 0.0
+            continue
+        # new contacts found this step
+        new_key = np.full(n_slots, KEY_EMPTY, dtype=np.int64)
+        new_body = np.zeros(n_slots, dtype=np.int64)
+        new_q = np.zeros((n_slots, 3))
+        new_n = np.zeros((n_slots, 3))
+        new_overlap = np.zeros(n_slots)
+        count = 0
+        overflow = 0
+        for w in range(n_planes):
+            dist = (
+                (xi - plane_point[w, 0]) * plane_normal[w, 0]
+                + (yi - plane_point[w, 1]) * plane_normal[w, 1]
+                + (zi - plane_point[w, 2]) * plane_normal[w, 2]
+            )
+            if dist < r + margin:
+                if count == n_slots:
+                    overflow |= 1
+                    break
+                new_key[count] = w
+                new_body[count] = w
+                for d in range(3):
+                    new_n[count, d] = -plane_normal[w, d]
+                    new_q[count, d] = position[i, d] - dist * plane_normal[w, d]
+                new_overlap[count] = r - dist
+                count += 1
+        # mesh features: faces first, then edges and vertices not covered by a touched face
+        n_cand = cand_start[i + 1] - cand_start[i]
+        if n_cand > 0:
+            c_kind = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
+            c_id = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
+            c_tri = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
+            c_q = np.empty((MAX_MESH_CANDIDATES, 3))
+            c_dist = np.empty(MAX_MESH_CANDIDATES)
+            m = 0
+            for s in range(cand_start[i], cand_start[i + 1]):
+                t = cand_tri[s]
+                a, b, c = _tri_vertices(vertices, faces, t)
+                qx, qy, qz, feature = closest_point_on_triangle(xi, yi, zi, a, b, c)
+                dist = math.sqrt((qx - xi) ** 2 + (qy - yi) ** 2 + (qz - zi) ** 2)
+                if dist >= r + margin:
+                    continue
+                if m == MAX_MESH_CANDIDATES:
+                    overflow |= 2
+                    break
+                if feature == FEATURE_FACE:
+                    c_kind[m] = 0
+                    c_id[m] = t
+                elif feature <= FEATURE_EDGE_AB + 2:
+                    c_kind[m] = 1
+                    c_id[m] = face_edges[t, feature - FEATURE_EDGE_AB]
+                else:
+                    c_kind[m] = 2
+                    c_id[m] = faces[t, feature - 4]
+                c_tri[m] = t
+                c_q[m, 0], c_q[m, 1], c_q[m, 2] = qx, qy, qz
+                c_dist[m] = dist
+                m += 1
+            accepted_tri = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
+            n_acc = 0
+            for kind in range(3):
+                for u in range(m):
+                    if c_kind[u] != kind:
+                        continue
+                    t = c_tri[u]
+                    key = (kind + 1) * KEY_KIND_STRIDE + c_id[u]
+                    duplicate = False
+                    for v in range(count):
+                        if new_key[v] == key:
+                            duplicate = True
+                    if kind > 0 and not duplicate:
+                        # an edge or vertex belonging to an accepted triangle is already covered
+                        for v in range(n_acc):
+                            ta = accepted_tri[v]
+                            if kind == 1:
+                                shared = 0
+                                for e in range(3):
+                                    if face_edges[ta, e] == c_id[u]:
+                                        shared = 1
+                                if shared == 1:
+                                    duplicate = True
+                            else:
+                                for e in range(3):
+                                    if faces[ta, e] == c_id[u]:
+                                        duplicate = True
+                    if duplicate:
+                        continue
+                    if count == n_slots:
+                        overflow |= 1
+                        break
+                    accepted_tri[n_acc] = t
+                    n_acc += 1
+                    body = n_planes + face_mesh[t]
+                    new_key[count] = key
+                    new_body[count] = body
+                    dist = c_dist[u]
+                    for d in range(3):
+                        new_q[count, d] = c_q[u, d]
+                    if dist > 1e-12 * r:
+                        new_n[count, 0] = (c_q[u, 0] - xi) / dist
+                        new_n[count, 1] = (c_q[u, 1] - yi) / dist
+                        new_n[count, 2] = (c_q[u, 2] - zi) / dist
+                    else:  # centre on the triangle: push along the face normal
+                        for d in range(3):
+                            new_n[count, d] = -face_normal[t, d]
+                    new_overlap[count] = r - dist
+                    count += 1
+        slot_overflows += overflow & 1
+        candidate_overflows += overflow >> 1
+        # carry history from last step's slots: same key, else the same body's closest normal
+        old_key = slot_key[i].copy()
+        old_history = slot_history[i].copy()
+        old_normal = slot_normal[i].copy()
+        old_used = np.zeros(n_slots, dtype=np.bool_)
+        hist = np.zeros((n_slots, N_HISTORY))
+        for k in range(count):
+            hist[k, H_OVERLAP] = math.nan
+            match = -1
+            for o in range(n_slots):
+                if old_key[o] == new_key[k] and not old_used[o]:
+                    match = o
+            if match < 0:
+                best = 0.95
+                for o in range(n_slots):
+                    if old_key[o] == KEY_EMPTY or old_used[o] or old_key[o] < n_planes:
+                        continue
+                    if slot_body[i, o] != new_body[k]:
+                        continue
+                    cos = (
+                        old_normal[o, 0] * new_n[k, 0]
+                        + old_normal[o, 1] * new_n[k, 1]
+                        + old_normal[o, 2] * new_n[k, 2]
+                    )
+                    if cos > best:
+                        best = cos
+                        match = o
+            if match >= 0:
+                old_used[match] = True
+                for f in range(N_HISTORY):
+                    hist[k, f] = old_history[match, f]
+        e_strain = 0.0
+        e_slip = 0.0
+        e_dashpot = 0.0
+        e_boundary = 0.0
+        for k in range(count):
+            body = new_body[k]
+            nx, ny, nz = new_n[k, 0], new_n[k, 1], new_n[k, 2]
+            overlap = new_overlap[k]
+            lever = r - 0.5 * overlap
+            # boundary velocity at the contact point
+            if body < n_planes:
+                bx, by, bz = (
+                    plane_velocity[body, 0],
+                    plane_velocity[body, 1],
+                    plane_velocity[body, 2],
+                )
+            else:
+                mesh = body - n_planes
+                rx = new_q[k, 0] - mesh_center[mesh, 0]
+                ry = new_q[k, 1] - mesh_center[mesh, 1]
+                rz = new_q[k, 2] - mesh_center[mesh, 2]
+                w0, w1, w2 = mesh_spin[mesh, 0], mesh_spin[mesh, 1], mesh_spin[mesh, 2]
+                bx = mesh_velocity[mesh, 0] + w1 * rz - w2 * ry
+                by = mesh_velocity[mesh, 1] + w2 * rx - w0 * rz
+                bz = mesh_velocity[mesh, 2] + w0 * ry - w1 * rx
+            w0, w1, w2 = spin[i, 0], spin[i, 1], spin[i, 2]
+            vx = bx - velocity[i, 0] - lever * (w1 * nz - w2 * ny)
+            vy = by - velocity[i, 1] - lever * (w2 * nx - w0 * nz)
+            vz = bz - velocity[i, 2] - lever * (w0 * ny - w1 * nx)
+            fx, fy, fz, strain, slip, dashpot = linear_contact_force(
+                overlap,
+                nx,
+                ny,
+                nz,
+                vx,
+                vy,
+                vz,
+                r,
+                math.inf,
+                mass[i],
+                math.inf,
+                body_params[body],
+                hist[k],
+                dt,
+            )
+            force[i, 0] += fx
+            force[i, 1] += fy
+            force[i, 2] += fz
+            torque[i, 0] += lever * (ny * fz - nz * fy)
+            torque[i, 1] += lever * (nz * fx - nx * fz)
+            torque[i, 2] += lever * (nx * fy - ny * fx)
+            e_strain += strain
+            e_slip += slip
+            e_dashpot += dashpot
+            e_boundary += (fx * bx + fy * by + fz * bz) * dt
+            slot_force[i, k, 0] = -fx
+            slot_force[i, k, 1] = -fy
+            slot_force[i, k, 2] = -fz
+        for k in range(n_slots):
+            slot_key[i, k] = new_key[k]
+            slot_body[i, k] = new_body[k] if k < count else -1
+            for f in range(N_HISTORY):
+                slot_history[i, k, f] = hist[k, f]
+            for d in range(3):
+                slot_normal[i, k, d] = new_n[k, d]
+                slot_point[i, k, d] = new_q[k, d]
+                if k >= count:
+                    slot_force[i, k, d] = 0.0
+        strain_energy[i] += e_strain
+        slip_work[i] += e_slip
+        dashpot_work[i] += e_dashpot
+        boundary_work[i] += e_boundary
+    errors = 0
+    if slot_overflows > 0:
+        errors |= ERROR_FACET_SLOTS
+    if candidate_overflows > 0:
+        errors |= ERROR_FACET_CANDIDATES
+    return errors
+
+
+@njit(cache=True)
+def body_resultants(slot_body, slot_force, slot_point, reference, n_bodies):
+    """Resultant force (B, 3) and moment about ``reference`` (B, 3) on each boundary body."""
+    out_force = np.zeros((n_bodies, 3))
+    out_moment = np.zeros((n_bodies, 3))
+    n, s = slot_body.shape
+    for i in range(n):
+        for k in range(s):
+            b = slot_body[i, k]
+            if b < 0:
+                continue
+            fx, fy, fz = slot_force[i, k, 0], slot_force[i, k, 1], slot_force[i, k, 2]
+            rx = slot_point[i, k, 0] - reference[b, 0]
+            ry = slot_point[i, k, 1] - reference[b, 1]
+            rz = slot_point[i, k, 2] - reference[b, 2]
+            out_force[b, 0] += fx
+            out_force[b, 1] += fy
+            out_force[b, 2] += fz
+            out_moment[b, 0] += ry * fz - rz * fy
+            out_moment[b, 1] += rz * fx - rx * fz
+            out_moment[b, 2] += rx * fy - ry * fx
+    return out_force, out_moment
+
+
+@njit(cache=True, parallel=True)
+def gather_pair_forces(
+    row_start, col_start, col_pair, pair_force, pair_torque_i, pair_torque_j, force, torque
+):
+    """Add each particle's pair forces and torques (as body i and as body j) to force/torque."""
+    n = force.shape[0]
+    for i in prange(n):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for p in range(row_start[i], row_start[i + 1]):
+            fx += pair_force[p, 0]
+            fy += pair_force[p, 1]
+            fz += pair_force[p, 2]
+            tx += pair_torque_i[p, 0]
+            ty += pair_torque_i[p, 1]
+            tz += pair_torque_i[p, 2]
+        for s in range(col_start[i], col_start[i + 1]):
+            p = col_pair[s]
+            fx -= pair_force[p, 0]
+            fy -= pair_force[p, 1]
+            fz -= pair_force[p, 2]
+            tx += pair_torque_j[p, 0]
+            ty += pair_torque_j[p, 1]
+            tz += pair_torque_j[p, 2]
+        force[i, 0] = fx
+        force[i, 1] = fy
+        force[i, 2] = fz
+        torque[i, 0] = tx
+        torque[i, 1] = ty
+        torque[i, 2] = tz

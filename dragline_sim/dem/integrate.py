@@ -1,0 +1,111 @@
+"""Velocity-Verlet (leapfrog) integration of translation and rotation (thesis 3.3-3.6).
+
+A step is: half kick with the forces at t, drift to t + dt (3.5), forces at t + dt, half kick.
+The two half kicks together equal the leapfrog update (3.3-3.4) with velocities at half steps;
+keeping them apart gives velocities at whole steps, which energy bookkeeping needs.
+Optional local (non-viscous) damping as PFC uses for quasi-static work: each component of the
+unbalanced force is reduced by ``local_damping * |F| * sign(v)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def _damped(f: float, v: float, local_damping: float) -> float:
+    if local_damping == 0.0 or v == 0.0:
+        return f
+    return f - local_damping * abs(f) * (1.0 if v > 0.0 else -1.0)
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(
+    position,
+    velocity,
+    spin,
+    force,
+    torque,
+    mass,
+    inertia,
+    gravity,
+    dt,
+    local_damping,
+    position_at_build,
+):
+    """Half kick then drift; returns the largest squared displacement since the last rebuild.
+
+    position, velocity, spin, force, torque: (N, 3) SI; mass, inertia (N,) kg, kg m^2;
+    gravity (3,) m/s^2; position_at_build (N, 3) m.
+    """
+    n = position.shape[0]
+    half = 0.5 * dt
+    largest = 0.0
+    for i in prange(n):
+        m = mass[i]
+        inertia_i = inertia[i]
+        moved = 0.0
+        for d in range(3):
+            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
+            velocity[i, d] += f / m * half
+            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
+            position[i, d] += velocity[i, d] * dt
+            delta = position[i, d] - position_at_build[i, d]
+            moved += delta * delta
+        largest = max(largest, moved)
+    return largest
+
+
+@njit(cache=True, parallel=True)
+def kick(velocity, spin, force, torque, mass, inertia, gravity, dt, local_damping, speed_limit):
+    """Second half kick; returns the number of particles whose speed is NaN or over the limit."""
+    n = velocity.shape[0]
+    half = 0.5 * dt
+    bad = 0
+    for i in prange(n):
+        m = mass[i]
+        inertia_i = inertia[i]
+        speed2 = 0.0
+        for d in range(3):
+            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
+            velocity[i, d] += f / m * half
+            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
+            speed2 += velocity[i, d] * velocity[i, d]
+        if not (speed2 <= speed_limit * speed_limit):  # also true for NaN
+            bad += 1
+    return bad
+
+
+@njit(cache=True, parallel=True)
+def mechanical_energy(position, velocity, spin, mass, inertia, gravity):
+    """(translational kinetic, rotational kinetic, gravitational potential) energy (J).
+
+    Potential is -sum m g.x, zero at the origin.
+    """
+    n = position.shape[0]
+    kinetic = 0.0
+    rotational = 0.0
+    potential = 0.0
+    for i in prange(n):
+        v2 = velocity[i, 0] ** 2 + velocity[i, 1] ** 2 + velocity[i, 2] ** 2
+        w2 = spin[i, 0] ** 2 + spin[i, 1] ** 2 + spin[i, 2] ** 2
+        kinetic += 0.5 * mass[i] * v2
+        rotational += 0.5 * inertia[i] * w2
+        potential -= mass[i] * (
+            gravity[0] * position[i, 0] + gravity[1] * position[i, 1] + gravity[2] * position[i, 2]
+        )
+    return kinetic, rotational, potential
+
+
+def critical_time_step(mass, radius, ball_stiffness, wall_stiffness) -> float:
+    """min over particles of sqrt(m / k) (s), k the larger of its ball and wall normal stiffness.
+
+    ball_stiffness, wall_stiffness: (N,) per-particle normal/shear stiffness maxima (N/m). The
+    engine multiplies this by a safety factor (default 0.2), as PFC and LIGGGHTS users do.
+    """
+    import numpy as np
+
+    k = np.maximum(ball_stiffness, wall_stiffness)
+    return float(np.min(np.sqrt(mass / k))) if len(mass) else math.inf

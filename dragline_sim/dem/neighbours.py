@@ -1,0 +1,211 @@
+"""Neighbour search: a cell list builds a half Verlet list (pairs i < j within R_i + R_j + skin).
+
+The list is stored as CSR rows (``row_start`` (N+1,), ``pair_j`` (P,), j sorted within a row) so
+that a particle's pairs as first body are contiguous; ``col_start``/``col_pair`` index the pairs
+in which it is the second body. Contact history follows its pair across rebuilds
+(:func:`carry_history`). Mesh triangles near each particle are listed the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY
+
+MAX_CELLS_PER_PARTICLE = 8  # the grid is coarsened rather than exceed this many cells per ball
+
+
+@njit(cache=True)
+def _bin_particles(position: np.ndarray, cell_size: float, max_cells: int):
+    """Counting-sort particles into a uniform grid. Returns (lo, size, dims, start, order)."""
+    n = position.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for d in range(3):
+        lo[d] = position[:, d].min()
+        hi[d] = position[:, d].max()
+    size = cell_size
+    dims = np.empty(3, dtype=np.int64)
+    while True:
+        total = 1
+        for d in range(3):
+            dims[d] = int((hi[d] - lo[d]) / size) + 1
+            total *= dims[d]
+        if total <= max_cells:
+            break
+        size *= 1.5
+    cell_of = np.empty(n, dtype=np.int64)
+    counts = np.zeros(total + 1, dtype=np.int64)
+    for i in range(n):
+        cx = min(int((position[i, 0] - lo[0]) / size), dims[0] - 1)
+        cy = min(int((position[i, 1] - lo[1]) / size), dims[1] - 1)
+        cz = min(int((position[i, 2] - lo[2]) / size), dims[2] - 1)
+        c = (cz * dims[1] + cy) * dims[0] + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    start = np.cumsum(counts)
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell_of[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return lo, size, dims, start, order
+
+
+@njit(cache=True, parallel=True)
+def _scan_pairs(
+    position, radius, skin, lo, size, dims, start, order, row_start, pair_j, count_only
+):
+    n = position.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
+        cx = min(int((xi - lo[0]) / size), dims[0] - 1)
+        cy = min(int((yi - lo[1]) / size), dims[1] - 1)
+        cz = min(int((zi - lo[2]) / size), dims[2] - 1)
+        k = 0 if count_only else row_start[i]
+        for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+            for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                    c = (oz * dims[1] + oy) * dims[0] + ox
+                    for s in range(start[c], start[c + 1]):
+                        j = order[s]
+                        if j <= i:
+                            continue
+                        cut = radius[i] + radius[j] + skin
+                        dx = position[j, 0] - xi
+                        dy = position[j, 1] - yi
+                        dz = position[j, 2] - zi
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if not count_only:
+                                pair_j[k] = j
+                            k += 1
+        if count_only:
+            counts[i] = k
+        else:
+            # insertion sort of the row, so that history lookups can bisect
+            begin = row_start[i]
+            for a in range(begin + 1, k):
+                value = pair_j[a]
+                b = a - 1
+                while b >= begin and pair_j[b] > value:
+                    pair_j[b + 1] = pair_j[b]
+                    b -= 1
+                pair_j[b + 1] = value
+    return counts
+
+
+@njit(cache=True)
+def _transpose(n, row_start, pair_j):
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for p in range(pair_j.shape[0]):
+        counts[pair_j[p] + 1] += 1
+    col_start = np.cumsum(counts)
+    fill = col_start[:-1].copy()
+    col_pair = np.empty(pair_j.shape[0], dtype=np.int64)
+    for i in range(n):
+        for p in range(row_start[i], row_start[i + 1]):
+            j = pair_j[p]
+            col_pair[fill[j]] = p
+            fill[j] += 1
+    return col_start, col_pair
+
+
+def build_pair_list(position: np.ndarray, radius: np.ndarray, skin: float):
+    """Half neighbour list of all pairs closer than R_i + R_j + skin (m).
+
+    Returns (row_start (N+1,), pair_j (P,), col_start (N+1,), col_pair (P,)), all int64.
+    """
+    n = position.shape[0]
+    if n == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return np.zeros(1, dtype=np.int64), empty, np.zeros(1, dtype=np.int64), empty
+    cell_size = 2.0 * float(radius.max()) + skin
+    lo, size, dims, start, order = _bin_particles(
+        position, cell_size, max(MAX_CELLS_PER_PARTICLE * n, 27)
+    )
+    dummy = np.zeros(0, dtype=np.int64)
+    counts = _scan_pairs(position, radius, skin, lo, size, dims, start, order, dummy, dummy, True)
+    row_start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=row_start[1:])
+    pair_j = np.empty(row_start[-1], dtype=np.int64)
+    _scan_pairs(position, radius, skin, lo, size, dims, start, order, row_start, pair_j, False)
+    col_start, col_pair = _transpose(n, row_start, pair_j)
+    return row_start, pair_j, col_start, col_pair
+
+
+@njit(cache=True, parallel=True)
+def carry_history(old_row_start, old_pair_j, old_history, new_row_start, new_pair_j):
+    """History rows for a new pair list: a pair present before keeps its row, others start fresh.
+
+    Shapes: *_row_start (N+1,), *_pair_j (P,), old_history (P_old, N_HISTORY). Returns
+    (P_new, N_HISTORY).
+    """
+    n = new_row_start.shape[0] - 1
+    history = np.zeros((new_pair_j.shape[0], N_HISTORY))
+    for i in prange(n):
+        lo0 = old_row_start[i]
+        hi0 = old_row_start[i + 1]
+        for p in range(new_row_start[i], new_row_start[i + 1]):
+            j = new_pair_j[p]
+            a, b = lo0, hi0
+            while a < b:  # bisect the sorted old row for j
+                m = (a + b) // 2
+                if old_pair_j[m] < j:
+                    a = m + 1
+                else:
+                    b = m
+            if a < hi0 and old_pair_j[a] == j:
+                for f in range(N_HISTORY):
+                    history[p, f] = old_history[a, f]
+            else:
+                history[p, H_OVERLAP] = math.nan
+    return history
+
+
+@njit(cache=True, parallel=True)
+def _scan_triangles(position, radius, reach, tri_lo, tri_hi, cand_start, cand_tri, count_only):
+    n = position.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    n_tri = tri_lo.shape[0]
+    for i in prange(n):
+        k = 0 if count_only else cand_start[i]
+        r = radius[i] + reach
+        for t in range(n_tri):
+            inside = True
+            for d in range(3):
+                x = position[i, d]
+                if x < tri_lo[t, d] - r or x > tri_hi[t, d] + r:
+                    inside = False
+                    break
+            if inside:
+                if not count_only:
+                    cand_tri[k] = t
+                k += 1
+        counts[i] = k
+    return counts
+
+
+def build_triangle_candidates(
+    position: np.ndarray, radius: np.ndarray, triangles: np.ndarray, reach: float
+):
+    """Triangles whose bounding box, grown by R_i + reach (m), holds particle i's centre.
+
+    triangles: (T, 3, 3) world vertex coordinates. Returns (cand_start (N+1,), cand_tri (K,)).
+    """
+    n = position.shape[0]
+    if triangles.shape[0] == 0 or n == 0:
+        return np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    tri_lo = np.ascontiguousarray(triangles.min(axis=1))
+    tri_hi = np.ascontiguousarray(triangles.max(axis=1))
+    dummy = np.zeros(0, dtype=np.int64)
+    counts = _scan_triangles(position, radius, reach, tri_lo, tri_hi, dummy, dummy, True)
+    cand_start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=cand_start[1:])
+    cand_tri = np.empty(cand_start[-1], dtype=np.int64)
+    _scan_triangles(position, radius, reach, tri_lo, tri_hi, cand_start, cand_tri, False)
+    return cand_start, cand_tri

@@ -1,0 +1,191 @@
+"""Run a scenario into a run folder, with CSV time series, VTK frames and resumable checkpoints.
+
+Run folder layout::
+
+    <out>/<name>/scenario.toml     the scenario as run
+                 timeseries.csv    step, time, energies, force on every boundary (N)
+                 particles.pvd     ParaView collection of particles_<step>.vtp frames
+                 meshes.pvd        ... of the meshes, if any
+                 checkpoint.npz    latest state; a rerun resumes from it
+                 summary.json      figures of the finished run
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dragline_sim.dem.engine import Simulation
+from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
+from dragline_sim.dem.scenario import Scenario, build_simulation
+from dragline_sim.errors import ConfigError
+
+
+def _columns(sim: Simulation) -> list[str]:
+    cols = [
+        "step",
+        "time_s",
+        "kinetic_J",
+        "rotational_J",
+        "potential_J",
+        "strain_J",
+        "slip_work_J",
+        "dashpot_work_J",
+        "boundary_work_J",
+        "balance_J",
+        "max_speed_m_per_s",
+        "contacts",
+    ]
+    for name in sim.boundary_forces():
+        cols += [f"{name}_fx_N", f"{name}_fy_N", f"{name}_fz_N"]
+    return cols
+
+
+def _row(sim: Simulation) -> dict[str, float]:
+    e = sim.energies()
+    row = {
+        "step": sim.step_count,
+        "time_s": sim.time,
+        "kinetic_J": e["kinetic"],
+        "rotational_J": e["rotational"],
+        "potential_J": e["potential"],
+        "strain_J": e["strain"],
+        "slip_work_J": e["slip_work"],
+        "dashpot_work_J": e["dashpot_work"],
+        "boundary_work_J": e["boundary_work"],
+        "balance_J": e["balance"],
+        "max_speed_m_per_s": sim.max_speed(),
+        "contacts": sim.contact_count(),
+    }
+    for name, (force, _moment) in sim.boundary_forces().items():
+        row[f"{name}_fx_N"], row[f"{name}_fy_N"], row[f"{name}_fz_N"] = force
+    return row
+
+
+def _truncate_csv(path: Path, last_step: int) -> None:
+    """Drop rows written after the checkpoint we resume from (they will be recomputed)."""
+    if not path.exists():
+        return
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return
+    kept = [rows[0]] + [r for r in rows[1:] if r and r[0].isdigit() and int(r[0]) <= last_step]
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows(kept)
+
+
+class RunFolder:
+    """Writes a run's outputs; ``frames`` remembers the VTK frames for the .pvd collections."""
+
+    def __init__(self, folder: Path, sim: Simulation):
+        self.folder = folder
+        self.particle_frames: list[tuple[float, str]] = []
+        self.mesh_frames: list[tuple[float, str]] = []
+        self.csv = TimeSeriesCsv(folder / "timeseries.csv", _columns(sim))
+        for existing in sorted(folder.glob("particles_*.vtp")):
+            step = int(existing.stem.split("_")[1])
+            if step <= sim.step_count:
+                self.particle_frames.append((step * sim.dt, existing.name))
+
+    def record(self, sim: Simulation) -> None:
+        self.csv.append(_row(sim))
+
+    def snapshot(self, sim: Simulation) -> None:
+        name = f"particles_{sim.step_count:09d}.vtp"
+        write_particles_vtk(
+            self.folder / name,
+            sim.position,
+            sim.radius,
+            {"velocity": sim.velocity, "spin": sim.spin, "force": sim.force},
+        )
+        self.particle_frames.append((sim.time, name))
+        write_pvd(self.folder / "particles.pvd", self.particle_frames)
+        if sim.meshes:
+            offset = 0
+            vertices = sim._vertices
+            faces_all = []
+            for mesh in sim.meshes:
+                faces_all.append(mesh.faces + offset)
+                offset += len(mesh.vertices)
+            mesh_name = f"meshes_{sim.step_count:09d}.vtp"
+            write_mesh_vtk(
+                self.folder / mesh_name,
+                vertices,
+                np.concatenate(faces_all),
+                {"mesh_id": sim._face_mesh},
+            )
+            self.mesh_frames.append((sim.time, mesh_name))
+            write_pvd(self.folder / "meshes.pvd", self.mesh_frames)
+
+
+def run_scenario(
+    scenario: Scenario, out_dir: str | Path, progress: bool = True, fresh: bool = False
+) -> dict:
+    """Run (or resume) a scenario in ``out_dir/<name>``; returns the summary dict."""
+    s = scenario.settings
+    folder = Path(out_dir) / s.name
+    folder.mkdir(parents=True, exist_ok=True)
+    checkpoint = folder / "checkpoint.npz"
+    saved_scenario = folder / "scenario.toml"
+    started = time.perf_counter()
+    resumed = False
+    if checkpoint.exists() and not fresh:
+        if saved_scenario.exists() and saved_scenario.read_text() != scenario.text:
+            raise ConfigError(
+                f"{folder} holds a run of a different scenario; use another --out or --fresh"
+            )
+        sim = Simulation.load_checkpoint(checkpoint, threads=s.threads)
+        _truncate_csv(folder / "timeseries.csv", sim.step_count)
+        resumed = True
+    else:
+        for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):
+            (folder / stale).unlink(missing_ok=True)
+        for stale in [*folder.glob("particles_*.vtp"), *folder.glob("meshes_*.vtp")]:
+            stale.unlink()
+        sim = build_simulation(scenario, progress=progress)
+        saved_scenario.write_text(scenario.text)
+    outputs = RunFolder(folder, sim)
+    if not resumed:
+        outputs.record(sim)
+        if s.snapshot_every:
+            outputs.snapshot(sim)
+    remaining = s.steps - sim.step_count
+    every = max(1, s.output_every)
+
+    def on_chunk(sim: Simulation) -> None:
+        outputs.record(sim)
+        if s.snapshot_every and sim.step_count % s.snapshot_every == 0:
+            outputs.snapshot(sim)
+        if s.checkpoint_every and sim.step_count % s.checkpoint_every == 0:
+            sim.save_checkpoint(checkpoint)
+
+    try:
+        if remaining > 0:
+            sim.run(
+                remaining, every=every, callback=on_chunk, progress=progress, description=s.name
+            )
+    finally:
+        sim.save_checkpoint(checkpoint)
+        outputs.csv.close()
+    energies = sim.energies()
+    summary = {
+        "name": s.name,
+        "steps": sim.step_count,
+        "time_s": sim.time,
+        "dt_s": sim.dt,
+        "particles": int(len(sim.radius)),
+        "contacts": sim.contact_count(),
+        "max_speed_m_per_s": sim.max_speed(),
+        "energies_J": energies,
+        "boundary_forces_N": {k: f.tolist() for k, (f, _m) in sim.boundary_forces().items()},
+        "resumed": resumed,
+        "wall_time_s": time.perf_counter() - started,
+        "folder": str(folder),
+    }
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,35 @@
+"""Build script for the ``dragline_perception`` ROS 2 (ament_python) package.
+
+One distribution installs both Python packages: ``dragline_perception`` (onboard stereo
+perception, ROS 2 node) and ``dragline_sim`` (offline DEM excavation simulation, ROS-free).
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "dragline_perception"
+SHARE = f"share/{PACKAGE}"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="Onboard perception and offline DEM excavation simulation for walking draglines",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    packages=find_packages(exclude=["test", "test.*", "bench", "bench.*", "docs", "docs.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (SHARE, ["package.xml"]),
+        (f"{SHARE}/msg", sorted(glob("msg/*.msg"))),
+        (f"{SHARE}/scenarios", sorted(glob("scenarios/*.toml"))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "detector = dragline_perception.node.detector:main",
+            "dragline = dragline_perception.cli:main",
+        ],
+    },
+)
