@@ -177,12 +177,19 @@ class TriangleMesh:
             raise MeshError(f"cannot read mesh {path}: {err}") from err
         if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
             raise MeshError(f"{path} holds no triangles")
-        if not loaded.is_winding_consistent:
+        if not np.all(np.isfinite(loaded.vertices)):
+            raise MeshError(f"{path}: vertices contain NaN or inf; fix the file")
+        mesh = trimesh.Trimesh(loaded.vertices * scale, loaded.faces, process=True)
+        if len(mesh.faces) != len(loaded.faces):
+            raise MeshError(
+                f"{path}: {len(loaded.faces) - len(mesh.faces)} faces are degenerate or "
+                "duplicated; remove them before use"
+            )
+        if not mesh.is_winding_consistent:
             raise MeshError(
                 f"{path}: face winding is inconsistent (normals flip between neighbours); "
                 "repair it (e.g. trimesh.repair.fix_winding) before use"
             )
-        mesh = trimesh.Trimesh(loaded.vertices * scale, loaded.faces, process=True)
         kwargs.setdefault("name", path.stem)
         return cls(vertices=mesh.vertices, faces=mesh.faces, **kwargs)
 
@@ -190,6 +197,9 @@ class TriangleMesh:
         rotation, translation, _, _ = self.motion.state(t)
         center = self.motion.center
         return (self.vertices - center) @ rotation.T + center + translation
+
+
+MAX_MESH_EXTENT_M = 200.0  # larger is taken as a unit error (a 4 m bucket in mm spans 4000)
 
 
 def validate_mesh(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:
@@ -213,7 +223,7 @@ def validate_mesh(vertices: np.ndarray, faces: np.ndarray, name: str) -> None:
             f"mesh {name!r}: {degenerate.size} degenerate (zero-area) faces, first "
             f"{degenerate[0]}; remove them (trimesh: mesh.update_faces(mesh.nondegenerate_faces()))"
         )
-    if not 1e-4 <= extent <= 1e4:
+    if not 1e-4 <= extent <= MAX_MESH_EXTENT_M:
         raise MeshError(
             f"mesh {name!r} spans {extent:g} m: wrong units? pass scale= (e.g. 0.001 for mm)"
         )

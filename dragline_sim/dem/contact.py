@@ -36,12 +36,16 @@ P_SLIP_CUT_SHEAR_DASHPOT = 12  # 1: "slip-cut", 0: "full shear" (3.13)
 N_PARAMS = 13
 
 # --- contact history: one row per contact, float64 columns -----------------------------------
-HISTORY_FIELDS = ("shear_x", "shear_y", "shear_z", "normal_force", "overlap", "sliding")
+HISTORY_FIELDS = (
+    "shear_x", "shear_y", "shear_z", "normal_force", "overlap", "sliding",
+    "dashpot_x", "dashpot_y", "dashpot_z",
+)  # fmt: skip
 H_SHEAR = 0  # 0..2: linear shear force on body 1 (N)
 H_NORMAL_FORCE = 3  # linear normal force magnitude (N), for the incremental normal spring
 H_OVERLAP = 4  # overlap at the previous step (m); negative = gap; NaN = no previous step
 H_SLIDING = 5  # 1.0 when the contact slid at the last step
-N_HISTORY = 6
+H_DASHPOT = 6  # 6..8: dashpot force on body 1 at the last step (N), for the work integral
+N_HISTORY = 9
 
 
 def new_history(n: int) -> np.ndarray:
@@ -218,16 +222,29 @@ def linear_contact_force(
     Returns (fx, fy, fz, strain_energy, slip_work, dashpot_work): the total contact force on body
     1 (N), the spring energy now stored in the contact (J, eq. 3.15) and this step's increments of
     slip (3.16-3.17) and dashpot (3.18) work (J, >= 0).
+
+    Two points of bookkeeping go beyond the thesis's equations, so that the energy balance
+    closes: dashpot work is integrated with the trapezoidal rule over the step (the mean of the
+    last and the current dashpot force times the relative displacement), as velocity Verlet
+    applies forces; and when a contact opens with a loaded shear spring (possible only without
+    a friction limit), the released spring energy is counted as slip work.
     """
     previous_overlap = history[H_OVERLAP]
     history[H_OVERLAP] = overlap
     if overlap <= 0.0:
-        history[H_SHEAR] = 0.0
-        history[H_SHEAR + 1] = 0.0
-        history[H_SHEAR + 2] = 0.0
+        released = 0.0
+        sx, sy, sz = history[H_SHEAR], history[H_SHEAR + 1], history[H_SHEAR + 2]
+        if sx != 0.0 or sy != 0.0 or sz != 0.0:
+            kn, ks = contact_stiffness(params, radius_1, radius_2)
+            if ks > 0.0:
+                released = 0.5 * (sx * sx + sy * sy + sz * sz) / ks
+        for f in range(H_SHEAR, H_SHEAR + 3):
+            history[f] = 0.0
+        for f in range(H_DASHPOT, H_DASHPOT + 3):
+            history[f] = 0.0
         history[H_NORMAL_FORCE] = 0.0
         history[H_SLIDING] = 0.0
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, released, 0.0
 
     kn, ks = contact_stiffness(params, radius_1, radius_2)
     mc = contact_mass(mass_1, mass_2)
@@ -311,12 +328,26 @@ def linear_contact_force(
     cs += params[P_SHEAR_DAMPING_RATE] * mc
     if sliding and params[P_SLIP_CUT_SHEAR_DASHPOT] != 0.0:
         cs = 0.0
-    dashpot_work = (fn_dashpot * approach_speed + cs * (tx * tx + ty * ty + tz * tz)) * dt
+    # dashpot force on body 1 now, and its work over the step by the trapezoidal rule
+    dx = -fn_dashpot * nx + cs * tx
+    dy = -fn_dashpot * ny + cs * ty
+    dz = -fn_dashpot * nz + cs * tz
+    dashpot_work = (
+        0.5
+        * dt
+        * (
+            (dx + history[H_DASHPOT]) * vx
+            + (dy + history[H_DASHPOT + 1]) * vy
+            + (dz + history[H_DASHPOT + 2]) * vz
+        )
+    )
+    history[H_DASHPOT] = dx
+    history[H_DASHPOT + 1] = dy
+    history[H_DASHPOT + 2] = dz
 
-    fn_total = fn_linear + fn_dashpot
-    fx = -fn_total * nx + sx + cs * tx
-    fy = -fn_total * ny + sy + cs * ty
-    fz = -fn_total * nz + sz + cs * tz
+    fx = -fn_linear * nx + sx + dx
+    fy = -fn_linear * ny + sy + dy
+    fz = -fn_linear * nz + sz + dz
     strain = 0.5 * fn_linear * fn_linear / kn
     if ks > 0.0:
         strain += 0.5 * (sx * sx + sy * sy + sz * sz) / ks

@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import zipfile
+import zlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -96,7 +98,7 @@ class Simulation:
         meshes: Sequence[TriangleMesh] = (),
         gravity: Sequence[float] = (0.0, 0.0, -9.81),
         dt: float | None = None,
-        time_step_safety: float = 0.2,
+        time_step_safety: float = 0.1,
         skin: float | None = None,
         local_damping: float = 0.0,
         speed_limit: float | None = None,
@@ -190,6 +192,9 @@ class Simulation:
             np.concatenate(face_edges) if face_edges else np.zeros((0, 3), np.int64)
         )
         self._face_mesh = np.concatenate(face_mesh) if face_mesh else np.zeros(0, np.int64)
+        self._edge_faces, self._vertex_face_start, self._vertex_faces = _adjacency(
+            self._faces, self._face_edges, e_offset, v_offset
+        )
         self._update_meshes()
         self.mesh_vertices_at_build = self._vertices.copy()
 
@@ -300,6 +305,9 @@ class Simulation:
                 self._face_edges,
                 self._face_mesh,
                 self._face_normal,
+                self._edge_faces,
+                self._vertex_face_start,
+                self._vertex_faces,
                 self.mesh_velocity,
                 self.mesh_spin,
                 self.mesh_center,
@@ -506,7 +514,7 @@ class Simulation:
         try:
             with np.load(path) as data:
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError) as err:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise CheckpointError(f"cannot read checkpoint {path}: {err}") from err
         try:
             meta = json.loads(arrays.pop("meta_json").tobytes().decode())
@@ -566,6 +574,26 @@ class Simulation:
         sim._pair_torque_i = np.zeros((n_pairs, 3))
         sim._pair_torque_j = np.zeros((n_pairs, 3))
         return sim
+
+
+def _adjacency(faces: np.ndarray, face_edges: np.ndarray, n_edges: int, n_vertices: int):
+    """Faces around each edge ((E, 2), -1 where an edge has one face) and each vertex (CSR).
+
+    A mesh edge shared by more than two faces (non-manifold) keeps its first two.
+    """
+    edge_faces = np.full((n_edges, 2), -1, dtype=np.int64)
+    for f, edges in enumerate(face_edges):
+        for e in edges:
+            side = 0 if edge_faces[e, 0] < 0 else 1
+            if edge_faces[e, side] < 0:
+                edge_faces[e, side] = f
+    owner = np.repeat(np.arange(len(faces), dtype=np.int64), 3)
+    flat = faces.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    counts = np.bincount(flat, minlength=n_vertices)
+    start = np.zeros(n_vertices + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    return edge_faces, start, np.ascontiguousarray(owner[order])
 
 
 def _field(value, n: int, name: str) -> np.ndarray:

@@ -24,6 +24,7 @@ KEY_EMPTY = -1
 KEY_KIND_STRIDE = 1 << 40  # mesh feature keys: (kind + 1) * stride + global feature id
 MAX_MESH_CANDIDATES = 48
 NEAR_MARGIN = 0.1  # a facet within 0.1 R of a ball keeps a slot, so eq. 3.11 sees the gap
+SAME_POINT = 1e-6  # closest points closer than this times R are one contact
 
 
 @njit(cache=True, parallel=True)
@@ -63,7 +64,7 @@ def pair_forces(
             rj = radius[j]
             overlap = ri + rj - dist
             if overlap <= 0.0:
-                linear_contact_force(
+                _, _, _, _, released, _ = linear_contact_force(
                     overlap,
                     1.0,
                     0.0,
@@ -79,6 +80,7 @@ def pair_forces(
                     history[p],
                     dt,
                 )
+                e_slip += released
                 for d in range(3):
                     pair_force[p, d] = 0.0
                     pair_torque_i[p, d] = 0.0
@@ -137,6 +139,14 @@ def _tri_vertices(vertices, faces, t):
     return vertices[faces[t, 0]], vertices[faces[t, 1]], vertices[faces[t, 2]]
 
 
+@njit(cache=True)
+def _closest_point_is(px, py, pz, q, vertices, faces, f, tol2) -> bool:
+    """Whether face f's closest point to p is q (within sqrt(tol2))."""
+    a, b, c = _tri_vertices(vertices, faces, f)
+    qx, qy, qz, _ = closest_point_on_triangle(px, py, pz, a, b, c)
+    return (qx - q[0]) ** 2 + (qy - q[1]) ** 2 + (qz - q[2]) ** 2 < tol2
+
+
 @njit(cache=True, parallel=True)
 def facet_forces(
     position,
@@ -153,6 +163,9 @@ def facet_forces(
     face_edges,
     face_mesh,
     face_normal,
+    edge_faces,
+    vertex_face_start,
+    vertex_faces,
     mesh_velocity,
     mesh_spin,
     mesh_center,
@@ -264,8 +277,6 @@ def facet_forces(
                 c_q[m, 0], c_q[m, 1], c_q[m, 2] = qx, qy, qz
                 c_dist[m] = dist
                 m += 1
-            accepted_tri = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
-            n_acc = 0
             for kind in range(3):
                 for u in range(m):
                     if c_kind[u] != kind:
@@ -273,31 +284,39 @@ def facet_forces(
                     t = c_tri[u]
                     key = (kind + 1) * KEY_KIND_STRIDE + c_id[u]
                     duplicate = False
+                    tol2 = (SAME_POINT * r) ** 2
                     for v in range(count):
                         if new_key[v] == key:
                             duplicate = True
+                        elif new_body[v] == n_planes + face_mesh[t]:
+                            gap2 = 0.0
+                            for d in range(3):
+                                gap2 += (new_q[v, d] - c_q[u, d]) ** 2
+                            duplicate = duplicate or gap2 < tol2
                     if kind > 0 and not duplicate:
-                        # an edge or vertex belonging to an accepted triangle is already covered
-                        for v in range(n_acc):
-                            ta = accepted_tri[v]
-                            if kind == 1:
-                                shared = 0
-                                for e in range(3):
-                                    if face_edges[ta, e] == c_id[u]:
-                                        shared = 1
-                                if shared == 1:
+                        # an edge or vertex contact is real only where it is the closest point
+                        # of every face around that edge or vertex (else a face is closer)
+                        if kind == 1:
+                            e = c_id[u]
+                            for side in range(2):
+                                f = edge_faces[e, side]
+                                if f >= 0 and not _closest_point_is(
+                                    xi, yi, zi, c_q[u], vertices, faces, f, tol2
+                                ):
                                     duplicate = True
-                            else:
-                                for e in range(3):
-                                    if faces[ta, e] == c_id[u]:
-                                        duplicate = True
+                        else:
+                            vtx = c_id[u]
+                            for s in range(vertex_face_start[vtx], vertex_face_start[vtx + 1]):
+                                f = vertex_faces[s]
+                                if not _closest_point_is(
+                                    xi, yi, zi, c_q[u], vertices, faces, f, tol2
+                                ):
+                                    duplicate = True
                     if duplicate:
                         continue
                     if count == n_slots:
                         overflow |= 1
                         break
-                    accepted_tri[n_acc] = t
-                    n_acc += 1
                     body = n_planes + face_mesh[t]
                     new_key[count] = key
                     new_body[count] = body

@@ -103,7 +103,7 @@ def critical_time_step(mass, radius, ball_stiffness, wall_stiffness) -> float:
     """min over particles of sqrt(m / k) (s), k the larger of its ball and wall normal stiffness.
 
     ball_stiffness, wall_stiffness: (N,) per-particle normal/shear stiffness maxima (N/m). The
-    engine multiplies this by a safety factor (default 0.2), as PFC and LIGGGHTS users do.
+    engine multiplies this by a safety factor (default 0.1: about 20 steps per ball-ball contact).
     """
     import numpy as np
 

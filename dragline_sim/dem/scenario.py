@@ -5,7 +5,7 @@ A scenario (SI units; every key is listed in ``scenarios/README.md``)::
     [simulation]
     name = "settle"            # run folder name
     steps = 20000
-    time_step_safety = 0.2     # or dt_s = 1e-5
+    time_step_safety = 0.1     # or dt_s = 1e-5
     gravity_m_per_s2 = [0.0, 0.0, -9.81]
     output_every = 500         # CSV row every N steps
     snapshot_every = 5000      # VTK frame every N steps (0: none)
@@ -63,7 +63,7 @@ class RunSettings:
     name: str = "run"
     steps: int = 10_000
     dt_s: float | None = None
-    time_step_safety: float = 0.2
+    time_step_safety: float = 0.1
     gravity_m_per_s2: tuple[float, float, float] = (0.0, 0.0, -9.81)
     output_every: int = 500
     snapshot_every: int = 0
