@@ -33,19 +33,19 @@ P_STIFFNESS_FROM_MODULUS = 9  # 1: k from E*, k* by 3.19-3.22; 0: constant k_n, 
 P_INCREMENTAL_NORMAL = 10  # 1: incremental normal spring, 0: absolute (3.12)
 P_NO_TENSION_NORMAL_DASHPOT = 11  # 1: "no-tension normal", 0: "full normal" (3.13)
 P_SLIP_CUT_SHEAR_DASHPOT = 12  # 1: "slip-cut", 0: "full shear" (3.13)
-N_PARAMS = 13
+P_FRICTION_ON_TOTAL_NORMAL = 13  # 1: Coulomb limit mu |F_n^l + F_n^d| (LIGGGHTS); 0: mu F_n^l
+N_PARAMS = 14
 
 # --- contact history: one row per contact, float64 columns -----------------------------------
 HISTORY_FIELDS = (
-    "shear_x", "shear_y", "shear_z", "normal_force", "overlap", "sliding",
+    "shear_x", "shear_y", "shear_z", "normal_force", "overlap",
     "dashpot_x", "dashpot_y", "dashpot_z",
 )  # fmt: skip
 H_SHEAR = 0  # 0..2: linear shear force on body 1 (N)
 H_NORMAL_FORCE = 3  # linear normal force magnitude (N), for the incremental normal spring
 H_OVERLAP = 4  # overlap at the previous step (m); negative = gap; NaN = no previous step
-H_SLIDING = 5  # 1.0 when the contact slid at the last step
-H_DASHPOT = 6  # 6..8: dashpot force on body 1 at the last step (N), for the work integral
-N_HISTORY = 9
+H_DASHPOT = 5  # 5..7: dashpot force on body 1 at the last step (N), for the work integral
+N_HISTORY = 8
 
 
 def new_history(n: int) -> np.ndarray:
@@ -63,7 +63,9 @@ class LinearContactModel:
     so that k_n = A E*/L and k_s = k_n/k* with A, L per eq. 3.21-3.22; or directly as
     ``normal_stiffness``/``shear_stiffness`` (N/m), as LIGGGHTS's ``hooke/stiffness`` does.
     Dashpot coefficient: c = 2 beta sqrt(m_c k) + gamma m_c (beta: critical-damping ratio;
-    gamma: damping rate in 1/s, to match codes that scale damping by mass).
+    gamma: damping rate in 1/s, to match codes that scale damping by mass). The Coulomb limit
+    acts on the linear normal force as in PFC (eq. 3.12), or on the total normal force with
+    ``friction_limit="total"``, as LIGGGHTS's ``tangential history`` model does.
     """
 
     effective_modulus: float | None = None
@@ -78,6 +80,7 @@ class LinearContactModel:
     normal_spring: str = "absolute"  # "absolute" | "incremental"
     normal_dashpot: str = "full"  # "full" | "no_tension"
     shear_dashpot: str = "full"  # "full" | "slip_cut"
+    friction_limit: str = "linear"  # "linear": mu F_n^l (PFC, eq. 3.12) | "total": mu |F_n|
 
     def __post_init__(self) -> None:
         by_modulus = self.effective_modulus is not None
@@ -110,6 +113,7 @@ class LinearContactModel:
             "normal_spring": ("absolute", "incremental"),
             "normal_dashpot": ("full", "no_tension"),
             "shear_dashpot": ("full", "slip_cut"),
+            "friction_limit": ("linear", "total"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -145,6 +149,7 @@ class LinearContactModel:
         p[P_INCREMENTAL_NORMAL] = 1.0 if self.normal_spring == "incremental" else 0.0
         p[P_NO_TENSION_NORMAL_DASHPOT] = 1.0 if self.normal_dashpot == "no_tension" else 0.0
         p[P_SLIP_CUT_SHEAR_DASHPOT] = 1.0 if self.shear_dashpot == "slip_cut" else 0.0
+        p[P_FRICTION_ON_TOTAL_NORMAL] = 1.0 if self.friction_limit == "total" else 0.0
         return p
 
     def self_stiffness(self, radius: np.ndarray, facet: bool = False) -> np.ndarray:
@@ -166,6 +171,16 @@ class LinearContactModel:
 
 
 @njit(cache=True, inline="always")
+def params_tuple(params: np.ndarray) -> tuple:
+    """The parameter vector as a tuple: compiled loops read it from registers, since the
+    compiler cannot prove that an array is not overwritten by the loop's own stores."""
+    return (
+        params[0], params[1], params[2], params[3], params[4], params[5], params[6],
+        params[7], params[8], params[9], params[10], params[11], params[12], params[13],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def contact_stiffness(params: np.ndarray, radius_1: float, radius_2: float) -> tuple:
     """(k_n, k_s) for a contact. ``radius_2 = inf`` marks a ball-facet contact.
 
@@ -184,7 +199,7 @@ def contact_stiffness(params: np.ndarray, radius_1: float, radius_2: float) -> t
     return kn, kn / params[P_STIFFNESS_RATIO]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def contact_mass(mass_1: float, mass_2: float) -> float:
     """m_c of eq. 3.14. ``mass_2 = inf`` marks a ball-facet contact (m_c = m1).
 
@@ -196,7 +211,7 @@ def contact_mass(mass_1: float, mass_2: float) -> float:
     return mass_1 * mass_2 / (mass_1 + mass_2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def linear_contact_force(
     overlap: float,
     nx: float,
@@ -211,9 +226,10 @@ def linear_contact_force(
     mass_2: float,
     params: np.ndarray,
     history: np.ndarray,
+    row: int,
     dt: float,
 ) -> tuple:
-    """One contact of the linear model; updates ``history`` (shape (N_HISTORY,)) in place.
+    """One contact of the linear model; updates row ``row`` of ``history`` (M, N_HISTORY).
 
     overlap: R1 + R2 - distance (m), > 0 in contact; (nx, ny, nz): unit normal from body 1 to
     body 2; (vx, vy, vz): velocity of body 2 relative to body 1 at the contact point (m/s);
@@ -229,21 +245,20 @@ def linear_contact_force(
     applies forces; and when a contact opens with a loaded shear spring (possible only without
     a friction limit), the released spring energy is counted as slip work.
     """
-    previous_overlap = history[H_OVERLAP]
-    history[H_OVERLAP] = overlap
+    previous_overlap = history[row, H_OVERLAP]
+    history[row, H_OVERLAP] = overlap
     if overlap <= 0.0:
         released = 0.0
-        sx, sy, sz = history[H_SHEAR], history[H_SHEAR + 1], history[H_SHEAR + 2]
+        sx, sy, sz = history[row, H_SHEAR], history[row, H_SHEAR + 1], history[row, H_SHEAR + 2]
         if sx != 0.0 or sy != 0.0 or sz != 0.0:
             kn, ks = contact_stiffness(params, radius_1, radius_2)
             if ks > 0.0:
                 released = 0.5 * (sx * sx + sy * sy + sz * sz) / ks
         for f in range(H_SHEAR, H_SHEAR + 3):
-            history[f] = 0.0
+            history[row, f] = 0.0
         for f in range(H_DASHPOT, H_DASHPOT + 3):
-            history[f] = 0.0
-        history[H_NORMAL_FORCE] = 0.0
-        history[H_SLIDING] = 0.0
+            history[row, f] = 0.0
+        history[row, H_NORMAL_FORCE] = 0.0
         return 0.0, 0.0, 0.0, 0.0, released, 0.0
 
     kn, ks = contact_stiffness(params, radius_1, radius_2)
@@ -266,17 +281,17 @@ def linear_contact_force(
 
     # Linear normal force magnitude (compressive >= 0), eq. 3.12.
     if params[P_INCREMENTAL_NORMAL] != 0.0:
-        fn_linear = history[H_NORMAL_FORCE] + kn * alpha * (overlap - previous_overlap)
+        fn_linear = history[row, H_NORMAL_FORCE] + kn * alpha * (overlap - previous_overlap)
         fn_linear = max(fn_linear, 0.0)
+        history[row, H_NORMAL_FORCE] = fn_linear
     else:
         fn_linear = kn * overlap
-    history[H_NORMAL_FORCE] = fn_linear
 
     # Shear spring: rotate the old force into the current tangent plane keeping its magnitude,
     # then add the increment k_s * (alpha * relative tangential displacement).
-    sx = history[H_SHEAR]
-    sy = history[H_SHEAR + 1]
-    sz = history[H_SHEAR + 2]
+    sx = history[row, H_SHEAR]
+    sy = history[row, H_SHEAR + 1]
+    sz = history[row, H_SHEAR + 2]
     old_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
     if old_mag > 0.0:
         s_dot_n = sx * nx + sy * ny + sz * nz
@@ -297,7 +312,17 @@ def linear_contact_force(
     sy += ks * dsy
     sz += ks * dsz
     trial = math.sqrt(sx * sx + sy * sy + sz * sz)
-    slip_limit = params[P_FRICTION] * fn_linear
+    # Normal dashpot, eq. 3.13 (needed first when friction acts on the total normal force).
+    cn = params[P_NORMAL_DAMPING_RATE] * mc
+    if params[P_NORMAL_DAMPING_RATIO] != 0.0:
+        cn += 2.0 * params[P_NORMAL_DAMPING_RATIO] * math.sqrt(mc * kn)
+    fn_dashpot = cn * approach_speed
+    if params[P_NO_TENSION_NORMAL_DASHPOT] != 0.0:
+        fn_dashpot = max(fn_dashpot, -fn_linear)
+    if params[P_FRICTION_ON_TOTAL_NORMAL] != 0.0:
+        slip_limit = params[P_FRICTION] * abs(fn_linear + fn_dashpot)
+    else:  # eq. 3.12: F_s^mu = mu |F_n^l|
+        slip_limit = params[P_FRICTION] * fn_linear
     sliding = trial > slip_limit
     slip_work = 0.0
     if sliding:
@@ -313,19 +338,14 @@ def linear_contact_force(
             slip_work = 0.5 * (
                 (old_sx + sx) * slip_x + (old_sy + sy) * slip_y + (old_sz + sz) * slip_z
             )
-    history[H_SHEAR] = sx
-    history[H_SHEAR + 1] = sy
-    history[H_SHEAR + 2] = sz
-    history[H_SLIDING] = 1.0 if sliding else 0.0
+    history[row, H_SHEAR] = sx
+    history[row, H_SHEAR + 1] = sy
+    history[row, H_SHEAR + 2] = sz
 
-    # Dashpots, eq. 3.13.
-    cn = 2.0 * params[P_NORMAL_DAMPING_RATIO] * math.sqrt(mc * kn)
-    cn += params[P_NORMAL_DAMPING_RATE] * mc
-    fn_dashpot = cn * approach_speed
-    if params[P_NO_TENSION_NORMAL_DASHPOT] != 0.0:
-        fn_dashpot = max(fn_dashpot, -fn_linear)
-    cs = 2.0 * params[P_SHEAR_DAMPING_RATIO] * math.sqrt(mc * ks)
-    cs += params[P_SHEAR_DAMPING_RATE] * mc
+    # Shear dashpot, eq. 3.13.
+    cs = params[P_SHEAR_DAMPING_RATE] * mc
+    if params[P_SHEAR_DAMPING_RATIO] != 0.0:
+        cs += 2.0 * params[P_SHEAR_DAMPING_RATIO] * math.sqrt(mc * ks)
     if sliding and params[P_SLIP_CUT_SHEAR_DASHPOT] != 0.0:
         cs = 0.0
     # dashpot force on body 1 now, and its work over the step by the trapezoidal rule
@@ -336,14 +356,14 @@ def linear_contact_force(
         0.5
         * dt
         * (
-            (dx + history[H_DASHPOT]) * vx
-            + (dy + history[H_DASHPOT + 1]) * vy
-            + (dz + history[H_DASHPOT + 2]) * vz
+            (dx + history[row, H_DASHPOT]) * vx
+            + (dy + history[row, H_DASHPOT + 1]) * vy
+            + (dz + history[row, H_DASHPOT + 2]) * vz
         )
     )
-    history[H_DASHPOT] = dx
-    history[H_DASHPOT + 1] = dy
-    history[H_DASHPOT + 2] = dz
+    history[row, H_DASHPOT] = dx
+    history[row, H_DASHPOT + 1] = dy
+    history[row, H_DASHPOT + 2] = dz
 
     fx = -fn_linear * nx + sx + dx
     fy = -fn_linear * ny + sy + dy

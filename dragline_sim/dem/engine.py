@@ -36,41 +36,17 @@ from dragline_sim.errors import (
     SimulationBlowUpError,
 )
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 # Arrays that make up the dynamic state; a checkpoint stores exactly these.
 _STATE_ARRAYS = (
-    "position",
-    "velocity",
-    "spin",
-    "radius",
-    "mass",
-    "inertia",
-    "force",
-    "torque",
-    "row_start",
-    "pair_j",
-    "col_start",
-    "col_pair",
-    "history",
-    "position_at_build",
-    "mesh_vertices_at_build",
-    "cand_start",
-    "cand_tri",
-    "slot_key",
-    "slot_history",
-    "slot_normal",
-    "slot_body",
-    "slot_force",
-    "slot_point",
-    "strain_energy",
-    "slip_work",
-    "dashpot_work",
-    "boundary_work",
-    "plane_point",
-    "plane_normal",
-    "plane_velocity",
-)
+    "position", "velocity", "spin", "radius", "mass", "inertia", "force", "torque",
+    "row_start", "pair_j", "col_start", "col_pair", "history", "position_at_build",
+    "mesh_vertices_at_build", "cand_start", "cand_tri", "near_boundary",
+    "slot_key", "slot_history", "slot_normal", "slot_body", "slot_force", "slot_point",
+    "strain_energy", "slip_work", "dashpot_work", "boundary_work",
+    "plane_point", "plane_normal", "plane_velocity", "plane_point_at_build",
+)  # fmt: skip
 
 
 class Simulation:
@@ -250,7 +226,6 @@ class Simulation:
         )
         n_pairs = len(pair_j)
         self._pair_force = np.zeros((n_pairs, 3))
-        self._pair_torque_i = np.zeros((n_pairs, 3))
         self._pair_torque_j = np.zeros((n_pairs, 3))
         self.position_at_build = self.position.copy()
         self.mesh_vertices_at_build = self._vertices.copy()
@@ -258,37 +233,28 @@ class Simulation:
         self.cand_start, self.cand_tri = neighbours.build_triangle_candidates(
             self.position, self.radius, triangles, self.skin
         )
+        # a ball may touch a plane before the next rebuild if it is within R + skin of it now
+        # (balls and planes each move less than skin/2 between rebuilds), plus the facet kernel's
+        # near margin of 0.1 R, kept so that eq. 3.11 sees the gap
+        reach = self.skin + forces.NEAR_MARGIN * float(self.radius.max(initial=0.0))
+        self.near_boundary = neighbours.near_planes(
+            self.position,
+            self.radius,
+            reach,
+            self.plane_point,
+            self.plane_normal,
+            np.diff(self.cand_start) > 0,
+        )
+        self.plane_point_at_build = self.plane_point.copy()
         self.rebuilds += 1
 
     def _compute_forces(self) -> None:
         forces.pair_forces(
-            self.position,
-            self.velocity,
-            self.spin,
-            self.radius,
-            self.mass,
-            self.row_start,
-            self.pair_j,
-            self.history,
-            self._ball_params,
-            self.dt,
-            self._pair_force,
-            self._pair_torque_i,
-            self._pair_torque_j,
-            self.strain_energy,
-            self.slip_work,
+            self.position, self.velocity, self.spin, self.radius, self.mass, self.row_start,
+            self.pair_j, self.history, self._ball_params, self.dt, self._pair_force,
+            self._pair_torque_j, self.force, self.torque, self.strain_energy, self.slip_work,
             self.dashpot_work,
-        )
-        forces.gather_pair_forces(
-            self.row_start,
-            self.col_start,
-            self.col_pair,
-            self._pair_force,
-            self._pair_torque_i,
-            self._pair_torque_j,
-            self.force,
-            self.torque,
-        )
+        )  # fmt: skip
         if len(self.plane_point) or len(self._faces):
             errors = forces.facet_forces(
                 self.position,
@@ -313,6 +279,7 @@ class Simulation:
                 self.mesh_center,
                 self.cand_start,
                 self.cand_tri,
+                self.near_boundary,
                 self._body_params,
                 self.slot_key,
                 self.slot_history,
@@ -326,13 +293,24 @@ class Simulation:
                 self.slip_work,
                 self.dashpot_work,
                 self.boundary_work,
+                numba.config.NUMBA_NUM_THREADS,
+                self.col_start,
+                self.col_pair,
+                self._pair_force,
+                self._pair_torque_j,
             )
-            if errors:
-                raise DraglineSimError(
-                    f"step {self.step_count}: a particle touched more boundary facets than its "
-                    f"{self.slot_key.shape[1]} contact slots (error bits {errors}); pass a larger "
-                    "facet_slots, or coarsen the mesh where balls are smaller than its triangles"
-                )
+        else:
+            forces.gather_pair_forces(
+                self.col_start, self.col_pair, self._pair_force, self._pair_torque_j,
+                self.force, self.torque,
+            )  # fmt: skip
+            errors = 0
+        if errors:
+            raise DraglineSimError(
+                f"step {self.step_count}: a particle touched more boundary facets than its "
+                f"{self.slot_key.shape[1]} contact slots (error bits {errors}); pass a larger "
+                "facet_slots, or coarsen the mesh where balls are smaller than its triangles"
+            )
 
     def step(self, steps: int = 1) -> None:
         """Advance ``steps`` time steps."""
@@ -358,6 +336,10 @@ class Simulation:
         if len(self.plane_point):
             self.plane_point += self.plane_velocity * dt
         rebuild = moved2 > (0.5 * self.skin) ** 2
+        if len(self.plane_point):
+            shift = self.plane_point - self.plane_point_at_build
+            plane_moved = np.abs(np.einsum("ij,ij->i", shift, self.plane_normal)).max()
+            rebuild = rebuild or plane_moved > 0.5 * self.skin
         if self.meshes:
             self._update_meshes()
             if len(self._vertices):
@@ -571,7 +553,6 @@ class Simulation:
         sim.mesh_vertices_at_build = build_vertices
         n_pairs = len(sim.pair_j)
         sim._pair_force = np.zeros((n_pairs, 3))
-        sim._pair_torque_i = np.zeros((n_pairs, 3))
         sim._pair_torque_j = np.zeros((n_pairs, 3))
         return sim
 

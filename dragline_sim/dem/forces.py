@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
-from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, linear_contact_force
+from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, linear_contact_force, params_tuple
 from dragline_sim.dem.geometry import FEATURE_EDGE_AB, FEATURE_FACE, closest_point_on_triangle
 
 # Error bits set by the compiled loops and decoded by the engine.
@@ -27,7 +28,7 @@ NEAR_MARGIN = 0.1  # a facet within 0.1 R of a ball keeps a slot, so eq. 3.11 se
 SAME_POINT = 1e-6  # closest points closer than this times R are one contact
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def pair_forces(
     position,
     velocity,
@@ -40,21 +41,29 @@ def pair_forces(
     params,
     dt,
     pair_force,
-    pair_torque_i,
     pair_torque_j,
+    force,
+    torque,
     strain_energy,
     slip_work,
     dashpot_work,
 ):
-    """Ball-ball contacts of the half list. Writes pair_force (P, 3) (force on i), the torques
-    (P, 3) on i and j, strain_energy (N,) (J, rows of i), and adds to slip_work/dashpot_work (N,).
+    """Ball-ball contacts of the half list (pairs i < j in row i).
+
+    Sets force/torque (N, 3) of each particle i to the sum over its own row; stores what body j
+    of each pair receives in pair_force (P, 3) (the force on i: j gets minus it) and
+    pair_torque_j (P, 3), for :func:`gather_pair_forces`. Sets strain_energy (N,) (J, row sums)
+    and adds to slip_work/dashpot_work (N,).
     """
     n = position.shape[0]
+    constants = params_tuple(params)
     for i in prange(n):
         ri = radius[i]
         e_strain = 0.0
         e_slip = 0.0
         e_dashpot = 0.0
+        fix, fiy, fiz = 0.0, 0.0, 0.0
+        tix, tiy, tiz = 0.0, 0.0, 0.0
         for p in range(row_start[i], row_start[i + 1]):
             j = pair_j[p]
             dx = position[j, 0] - position[i, 0]
@@ -63,6 +72,13 @@ def pair_forces(
             dist = math.sqrt(dx * dx + dy * dy + dz * dz)
             rj = radius[j]
             overlap = ri + rj - dist
+            if overlap <= 0.0 and not history[p, H_OVERLAP] > 0.0:
+                # apart now and at the last step (or a new pair): the history is already clear
+                history[p, H_OVERLAP] = overlap
+                for d in range(3):
+                    pair_force[p, d] = 0.0
+                    pair_torque_j[p, d] = 0.0
+                continue
             if overlap <= 0.0:
                 _, _, _, _, released, _ = linear_contact_force(
                     overlap,
@@ -76,14 +92,14 @@ def pair_forces(
                     rj,
                     mass[i],
                     mass[j],
-                    params,
-                    history[p],
+                    constants,
+                    history,
+                    p,
                     dt,
                 )
                 e_slip += released
                 for d in range(3):
                     pair_force[p, d] = 0.0
-                    pair_torque_i[p, d] = 0.0
                     pair_torque_j[p, d] = 0.0
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
@@ -111,7 +127,7 @@ def pair_forces(
                 - li * (wi0 * ny - wi1 * nx)
             )
             fx, fy, fz, strain, slip, dashpot = linear_contact_force(
-                overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], params, history[p], dt
+                overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], constants, history, p, dt
             )
             pair_force[p, 0] = fx
             pair_force[p, 1] = fy
@@ -120,15 +136,24 @@ def pair_forces(
             cx = ny * fz - nz * fy
             cy = nz * fx - nx * fz
             cz = nx * fy - ny * fx
-            pair_torque_i[p, 0] = li * cx
-            pair_torque_i[p, 1] = li * cy
-            pair_torque_i[p, 2] = li * cz
+            fix += fx
+            fiy += fy
+            fiz += fz
+            tix += li * cx
+            tiy += li * cy
+            tiz += li * cz
             pair_torque_j[p, 0] = lj * cx
             pair_torque_j[p, 1] = lj * cy
             pair_torque_j[p, 2] = lj * cz
             e_strain += strain
             e_slip += slip
             e_dashpot += dashpot
+        force[i, 0] = fix
+        force[i, 1] = fiy
+        force[i, 2] = fiz
+        torque[i, 0] = tix
+        torque[i, 1] = tiy
+        torque[i, 2] = tiz
         strain_energy[i] = e_strain
         slip_work[i] += e_slip
         dashpot_work[i] += e_dashpot
@@ -171,6 +196,7 @@ def facet_forces(
     mesh_center,
     cand_start,
     cand_tri,
+    near_boundary,
     body_params,
     slot_key,
     slot_history,
@@ -184,35 +210,53 @@ def facet_forces(
     slip_work,
     dashpot_work,
     boundary_work,
+    threads,
+    col_start,
+    col_pair,
+    pair_force,
+    pair_torque_j,
 ):
     """Ball-plane and ball-triangle contacts, per particle over its history slots.
 
     Planes are bodies 0..W-1 and meshes W..W+M-1 (rows of body_params (B, N_PARAMS)).
+    near_boundary (N,) bool, from the last neighbour rebuild, marks the balls that may touch a
+    plane or have mesh candidates; the others are skipped.
     Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), normal (N, S, 3),
     body (N, S), force on the body (N, S, 3) and contact point (N, S, 3) for body resultants.
     Adds the facet forces/torques to force/torque (N, 3), strain energy to strain_energy (N,), and
-    accumulates slip, dashpot and boundary work (N,) (J). Returns an ERROR_* bitmask.
+    accumulates slip, dashpot and boundary work (N,) (J). ``threads``: an upper bound of Numba
+    thread ids (``numba.config.NUMBA_NUM_THREADS``), for per-thread scratch rows. Returns an
+    ERROR_* bitmask. In the same pass, it completes the ball-ball forces of
+    :func:`pair_forces` (col_start, col_pair, pair_force, pair_torque_j: as in
+    :func:`gather_pair_forces`), which saves a sweep over the particles.
     """
     n = position.shape[0]
     n_planes = plane_point.shape[0]
     n_slots = slot_key.shape[1]
     slot_overflows = 0
     candidate_overflows = 0
+    scratch_key = np.empty((threads, n_slots), dtype=np.int64)
+    scratch_body = np.zeros((threads, n_slots), dtype=np.int64)
+    scratch_q = np.zeros((threads, n_slots, 3))
+    scratch_n = np.zeros((threads, n_slots, 3))
+    scratch_overlap = np.zeros((threads, n_slots))
+    scratch_old_key = np.empty((threads, n_slots), dtype=np.int64)
+    scratch_old_history = np.empty((threads, n_slots, N_HISTORY))
+    scratch_old_normal = np.empty((threads, n_slots, 3))
+    scratch_used = np.empty((threads, n_slots), dtype=np.bool_)
+    scratch_body_old = np.empty((threads, n_slots), dtype=np.int64)
+    scratch_history = np.empty((threads, n_slots, N_HISTORY))
+    cand_kind = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
+    cand_id = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
+    cand_face = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
+    cand_q = np.empty((threads, MAX_MESH_CANDIDATES, 3))
+    cand_dist = np.empty((threads, MAX_MESH_CANDIDATES))
     for i in prange(n):
         r = radius[i]
         xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
         margin = NEAR_MARGIN * r
-        near = cand_start[i + 1] > cand_start[i]
-        for w in range(n_planes):
-            if near:
-                break
-            dist = (
-                (xi - plane_point[w, 0]) * plane_normal[w, 0]
-                + (yi - plane_point[w, 1]) * plane_normal[w, 1]
-                + (zi - plane_point[w, 2]) * plane_normal[w, 2]
-            )
-            near = dist < r + margin
-        if not near:  # fast path for the bulk: no boundary within reach
+        _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque)
+        if not near_boundary[i]:  # fast path for the bulk: no boundary within reach
             if slot_key[i, 0] != KEY_EMPTY:
                 for k in range(n_slots):
                     slot_key[i, k] = KEY_EMPTY
@@ -221,11 +265,12 @@ def facet_forces(
                         slot_force[i, k, d] = 0.0
             continue
         # new contacts found this step
-        new_key = np.full(n_slots, KEY_EMPTY, dtype=np.int64)
-        new_body = np.zeros(n_slots, dtype=np.int64)
-        new_q = np.zeros((n_slots, 3))
-        new_n = np.zeros((n_slots, 3))
-        new_overlap = np.zeros(n_slots)
+        tid = numba.get_thread_id()  # per-thread scratch rows: no allocation per particle
+        new_key = scratch_key[tid]
+        new_body = scratch_body[tid]
+        new_q = scratch_q[tid]
+        new_n = scratch_n[tid]
+        new_overlap = scratch_overlap[tid]
         count = 0
         overflow = 0
         for w in range(n_planes):
@@ -248,11 +293,11 @@ def facet_forces(
         # mesh features: faces first, then edges and vertices not covered by a touched face
         n_cand = cand_start[i + 1] - cand_start[i]
         if n_cand > 0:
-            c_kind = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
-            c_id = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
-            c_tri = np.empty(MAX_MESH_CANDIDATES, dtype=np.int64)
-            c_q = np.empty((MAX_MESH_CANDIDATES, 3))
-            c_dist = np.empty(MAX_MESH_CANDIDATES)
+            c_kind = cand_kind[tid]
+            c_id = cand_id[tid]
+            c_tri = cand_face[tid]
+            c_q = cand_q[tid]
+            c_dist = cand_dist[tid]
             m = 0
             for s in range(cand_start[i], cand_start[i + 1]):
                 t = cand_tri[s]
@@ -335,23 +380,37 @@ def facet_forces(
         slot_overflows += overflow & 1
         candidate_overflows += overflow >> 1
         # carry history from last step's slots: same key, else the same body's closest normal
-        old_key = slot_key[i].copy()
-        old_history = slot_history[i].copy()
-        old_normal = slot_normal[i].copy()
-        old_used = np.zeros(n_slots, dtype=np.bool_)
-        hist = np.zeros((n_slots, N_HISTORY))
+        n_old = 0
+        while n_old < n_slots and slot_key[i, n_old] != KEY_EMPTY:
+            n_old += 1
+        old_key = scratch_old_key[tid]
+        old_history = scratch_old_history[tid]
+        old_normal = scratch_old_normal[tid]
+        old_body = scratch_body_old[tid]
+        old_used = scratch_used[tid]
+        for o in range(n_old):
+            old_key[o] = slot_key[i, o]
+            old_body[o] = slot_body[i, o]
+            old_used[o] = False
+            for f in range(N_HISTORY):
+                old_history[o, f] = slot_history[i, o, f]
+            for d in range(3):
+                old_normal[o, d] = slot_normal[i, o, d]
+        hist = scratch_history[tid]
         for k in range(count):
+            for f in range(N_HISTORY):
+                hist[k, f] = 0.0
             hist[k, H_OVERLAP] = math.nan
             match = -1
-            for o in range(n_slots):
+            for o in range(n_old):
                 if old_key[o] == new_key[k] and not old_used[o]:
                     match = o
             if match < 0:
                 best = 0.95
-                for o in range(n_slots):
-                    if old_key[o] == KEY_EMPTY or old_used[o] or old_key[o] < n_planes:
+                for o in range(n_old):
+                    if old_used[o] or old_key[o] < n_planes:
                         continue
-                    if slot_body[i, o] != new_body[k]:
+                    if old_body[o] != new_body[k]:
                         continue
                     cos = (
                         old_normal[o, 0] * new_n[k, 0]
@@ -407,7 +466,8 @@ def facet_forces(
                 mass[i],
                 math.inf,
                 body_params[body],
-                hist[k],
+                hist,
+                k,
                 dt,
             )
             force[i, 0] += fx
@@ -423,16 +483,19 @@ def facet_forces(
             slot_force[i, k, 0] = -fx
             slot_force[i, k, 1] = -fy
             slot_force[i, k, 2] = -fz
-        for k in range(n_slots):
+        for k in range(count):
             slot_key[i, k] = new_key[k]
-            slot_body[i, k] = new_body[k] if k < count else -1
+            slot_body[i, k] = new_body[k]
             for f in range(N_HISTORY):
                 slot_history[i, k, f] = hist[k, f]
             for d in range(3):
                 slot_normal[i, k, d] = new_n[k, d]
                 slot_point[i, k, d] = new_q[k, d]
-                if k >= count:
-                    slot_force[i, k, d] = 0.0
+        for k in range(count, n_old):  # slots freed this step
+            slot_key[i, k] = KEY_EMPTY
+            slot_body[i, k] = -1
+            for d in range(3):
+                slot_force[i, k, d] = 0.0
         strain_energy[i] += e_strain
         slip_work[i] += e_slip
         dashpot_work[i] += e_dashpot
@@ -469,37 +532,34 @@ def body_resultants(slot_body, slot_force, slot_point, reference, n_bodies):
     return out_force, out_moment
 
 
+@njit(cache=True, inline="always")
+def _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque):
+    """Add to force/torque[i] what particle i receives as body j of its pairs."""
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for s in range(col_start[i], col_start[i + 1]):
+        p = col_pair[s]
+        fx -= pair_force[p, 0]
+        fy -= pair_force[p, 1]
+        fz -= pair_force[p, 2]
+        tx += pair_torque_j[p, 0]
+        ty += pair_torque_j[p, 1]
+        tz += pair_torque_j[p, 2]
+    force[i, 0] += fx
+    force[i, 1] += fy
+    force[i, 2] += fz
+    torque[i, 0] += tx
+    torque[i, 1] += ty
+    torque[i, 2] += tz
+
+
 @njit(cache=True, parallel=True)
-def gather_pair_forces(
-    row_start, col_start, col_pair, pair_force, pair_torque_i, pair_torque_j, force, torque
-):
-    """Add each particle's pair forces and torques (as body i and as body j) to force/torque."""
-    n = force.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for p in range(row_start[i], row_start[i + 1]):
-            fx += pair_force[p, 0]
-            fy += pair_force[p, 1]
-            fz += pair_force[p, 2]
-            tx += pair_torque_i[p, 0]
-            ty += pair_torque_i[p, 1]
-            tz += pair_torque_i[p, 2]
-        for s in range(col_start[i], col_start[i + 1]):
-            p = col_pair[s]
-            fx -= pair_force[p, 0]
-            fy -= pair_force[p, 1]
-            fz -= pair_force[p, 2]
-            tx += pair_torque_j[p, 0]
-            ty += pair_torque_j[p, 1]
-            tz += pair_torque_j[p, 2]
-        force[i, 0] = fx
-        force[i, 1] = fy
-        force[i, 2] = fz
-        torque[i, 0] = tx
-        torque[i, 1] = ty
-        torque[i, 2] = tz
+def gather_pair_forces(col_start, col_pair, pair_force, pair_torque_j, force, torque):
+    """Add to force/torque (N, 3) what each particle receives as body j of its pairs (used when
+    there are no boundaries; otherwise :func:`facet_forces` does it in the same pass)."""
+    for i in prange(force.shape[0]):
+        _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque)

@@ -209,3 +209,23 @@ def build_triangle_candidates(
     cand_tri = np.empty(cand_start[-1], dtype=np.int64)
     _scan_triangles(position, radius, reach, tri_lo, tri_hi, cand_start, cand_tri, False)
     return cand_start, cand_tri
+
+
+@njit(cache=True, parallel=True)
+def near_planes(position, radius, reach, plane_point, plane_normal, has_candidates):
+    """(N,) bool: ball i is within R_i + reach (m) of a plane, or has mesh candidates."""
+    n = position.shape[0]
+    near = np.zeros(n, dtype=np.bool_)
+    for i in prange(n):
+        hit = has_candidates[i]
+        for w in range(plane_point.shape[0]):
+            if hit:
+                break
+            dist = (
+                (position[i, 0] - plane_point[w, 0]) * plane_normal[w, 0]
+                + (position[i, 1] - plane_point[w, 1]) * plane_normal[w, 1]
+                + (position[i, 2] - plane_point[w, 2]) * plane_normal[w, 2]
+            )
+            hit = dist < radius[i] + reach
+        near[i] = hit
+    return near

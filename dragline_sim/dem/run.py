@@ -15,13 +15,14 @@ from __future__ import annotations
 import csv
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
-from dragline_sim.dem.scenario import Scenario, build_simulation
+from dragline_sim.dem.scenario import Scenario, build_simulation, parse_scenario
 from dragline_sim.errors import ConfigError
 
 
@@ -64,6 +65,22 @@ def _row(sim: Simulation) -> dict[str, float]:
     for name, (force, _moment) in sim.boundary_forces().items():
         row[f"{name}_fx_N"], row[f"{name}_fy_N"], row[f"{name}_fz_N"] = force
     return row
+
+
+def _same_run(saved_text: str, scenario: Scenario) -> bool:
+    """Whether a saved scenario describes the same run, up to its number of steps and outputs
+    (so a finished run can be extended by asking for more steps)."""
+    saved = parse_scenario(saved_text, scenario.source_dir)
+    free = {
+        "steps": 0,
+        "output_every": 0,
+        "snapshot_every": 0,
+        "checkpoint_every": 0,
+        "threads": None,
+    }
+    return replace(saved.settings, **free) == replace(scenario.settings, **free) and replace(
+        saved, settings=scenario.settings, text=""
+    ) == replace(scenario, text="")
 
 
 def _truncate_csv(path: Path, last_step: int) -> None:
@@ -135,11 +152,12 @@ def run_scenario(
     started = time.perf_counter()
     resumed = False
     if checkpoint.exists() and not fresh:
-        if saved_scenario.exists() and saved_scenario.read_text() != scenario.text:
+        if saved_scenario.exists() and not _same_run(saved_scenario.read_text(), scenario):
             raise ConfigError(
                 f"{folder} holds a run of a different scenario; use another --out or --fresh"
             )
         sim = Simulation.load_checkpoint(checkpoint, threads=s.threads)
+        saved_scenario.write_text(scenario.text)  # the scenario as now run (steps may grow)
         _truncate_csv(folder / "timeseries.csv", sim.step_count)
         resumed = True
     else:

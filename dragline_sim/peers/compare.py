@@ -45,10 +45,12 @@ class ComparisonSetup:
     shear_damping_rate: float = 1883.5
     friction: float = 0.5
     dt_s: float = 2.0e-5
+    skin_m: float = 0.001  # neighbour skin of both codes (LIGGGHTS: `neighbor 0.001 bin`)
     settle_steps: int = 50_000
     bench_steps: int = 5_000
     blade_speed_m_per_s: float = 0.5
     blade_depth_fraction: float = 0.25  # immersion as a fraction of the bed height
+    blade_width_fraction: float = 0.8  # of the box width; keep the side gaps several diameters
     blade_travel_fraction: float = 0.5  # of the box length
     threads: int = 2
     seed: int = 0
@@ -71,6 +73,7 @@ class ComparisonSetup:
             shear_damping_rate=self.shear_damping_rate,
             friction=self.friction,
             shear_dashpot="slip_cut",
+            friction_limit="total",
         )
 
     def liggghts_contact(self) -> liggghts.LiggghtsContact:
@@ -122,6 +125,7 @@ def engine_simulation(setup: ComparisonSetup, position: np.ndarray, meshes=()) -
         meshes=list(meshes),
         dt=setup.dt_s,
         threads=setup.threads,
+        skin=setup.skin_m,
     )
 
 
@@ -164,6 +168,7 @@ def liggghts_run(
         dt_s=setup.dt_s,
         steps=steps,
         thermo_every=max(1, steps // 10),
+        neighbor_skin_m=setup.skin_m,
         ranks=ranks,
     )
     run = liggghts.run_liggghts(script, workdir, ranks=ranks)
@@ -175,7 +180,7 @@ def _blade(setup: ComparisonSetup, bed_top: float) -> liggghts.FlatBlade:
     w = setup.width
     depth = setup.blade_depth_fraction * bed_top
     return liggghts.FlatBlade(
-        width_m=0.8 * w,
+        width_m=setup.blade_width_fraction * w,
         height_m=bed_top,
         bottom_z_m=bed_top - depth,
         start_x_m=2.0 * setup.radius_m,
@@ -234,6 +239,7 @@ def liggghts_blade(
         dt_s=setup.dt_s,
         steps=windows * max(1, steps // windows),
         force_every=max(1, steps // windows),
+        neighbor_skin_m=setup.skin_m,
         ranks=ranks,
     )
     run = liggghts.run_liggghts(script, workdir, ranks=ranks)
@@ -248,7 +254,8 @@ def mean_drag_force(force: np.ndarray) -> float:
 
 
 def compare(setup: ComparisonSetup, workdir: Path, progress: bool = False, log=print) -> dict:
-    """Run the whole comparison; returns the figures (see bench/dem_vs_liggghts.py)."""
+    """Run the whole comparison; returns the figures (see bench/dem_vs_liggghts.py) and, under
+    ``engine_settled_position``, the engine's settled bed (N, 3)."""
     workdir = Path(workdir)
     start, radius = initial_bed(setup)
     log(f"settling {setup.particles} spheres for {setup.settle_steps} steps in both codes")
@@ -300,4 +307,5 @@ def compare(setup: ComparisonSetup, workdir: Path, progress: bool = False, log=p
         "blade_force_liggghts_N": lig_drag,
         "blade_depth_m": engine_bed["bed_height_m"] - blade.bottom_z_m,
         "setup": asdict(setup),
+        "engine_settled_position": sim.position.copy(),
     }
