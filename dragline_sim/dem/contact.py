@@ -292,15 +292,15 @@ def linear_contact_force(
     sx = history[row, H_SHEAR]
     sy = history[row, H_SHEAR + 1]
     sz = history[row, H_SHEAR + 2]
-    old_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
-    if old_mag > 0.0:
+    old_mag2 = sx * sx + sy * sy + sz * sz
+    if old_mag2 > 0.0:
         s_dot_n = sx * nx + sy * ny + sz * nz
         sx -= s_dot_n * nx
         sy -= s_dot_n * ny
         sz -= s_dot_n * nz
-        new_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
-        if new_mag > 0.0:
-            scale = old_mag / new_mag
+        new_mag2 = sx * sx + sy * sy + sz * sz
+        if new_mag2 > 0.0:
+            scale = math.sqrt(old_mag2 / new_mag2)
             sx *= scale
             sy *= scale
             sz *= scale
@@ -311,7 +311,7 @@ def linear_contact_force(
     sx += ks * dsx
     sy += ks * dsy
     sz += ks * dsz
-    trial = math.sqrt(sx * sx + sy * sy + sz * sz)
+    trial2 = sx * sx + sy * sy + sz * sz
     # Normal dashpot, eq. 3.13 (needed first when friction acts on the total normal force).
     cn = params[P_NORMAL_DAMPING_RATE] * mc
     if params[P_NORMAL_DAMPING_RATIO] != 0.0:
@@ -323,10 +323,10 @@ def linear_contact_force(
         slip_limit = params[P_FRICTION] * abs(fn_linear + fn_dashpot)
     else:  # eq. 3.12: F_s^mu = mu |F_n^l|
         slip_limit = params[P_FRICTION] * fn_linear
-    sliding = trial > slip_limit
+    sliding = trial2 > slip_limit * slip_limit
     slip_work = 0.0
     if sliding:
-        scale = slip_limit / trial
+        scale = slip_limit / math.sqrt(trial2)
         sx *= scale
         sy *= scale
         sz *= scale

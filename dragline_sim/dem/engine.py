@@ -148,7 +148,7 @@ class Simulation:
         self.slot_point = np.zeros((n, facet_slots, 3))
         self.history = new_history(0)
         self._rebuild(first=True)
-        self._compute_forces()
+        self._compute_forces(dt=0.0)  # forces at t = 0: springs as given, no increment yet
 
     # --- set-up ---------------------------------------------------------------------------
     def _prepare_meshes(self) -> None:
@@ -224,9 +224,7 @@ class Simulation:
             col_start,
             col_pair,
         )
-        n_pairs = len(pair_j)
-        self._pair_force = np.zeros((n_pairs, 3))
-        self._pair_torque_j = np.zeros((n_pairs, 3))
+        self._allocate_pair_buffers()
         self.position_at_build = self.position.copy()
         self.mesh_vertices_at_build = self._vertices.copy()
         triangles = self._vertices[self._faces] if len(self._faces) else np.zeros((0, 3, 3))
@@ -248,10 +246,21 @@ class Simulation:
         self.plane_point_at_build = self.plane_point.copy()
         self.rebuilds += 1
 
-    def _compute_forces(self) -> None:
+    def _allocate_pair_buffers(self) -> None:
+        """Per-pair buffers of the j-side forces, in column order (see forces.pair_forces)."""
+        n_pairs = len(self.pair_j)
+        self._pair_slot = np.empty(n_pairs, dtype=np.int64)
+        self._pair_slot[self.col_pair] = np.arange(n_pairs)
+        self._pair_force = np.zeros((n_pairs, 3))
+        self._pair_torque_j = np.zeros((n_pairs, 3))
+
+    def _compute_forces(self, dt: float | None = None) -> None:
+        """Contact forces at the current positions; ``dt`` is the step whose relative motion
+        loads the springs (default: the time step; 0 at construction)."""
+        dt = self.dt if dt is None else dt
         forces.pair_forces(
             self.position, self.velocity, self.spin, self.radius, self.mass, self.row_start,
-            self.pair_j, self.history, self._ball_params, self.dt, self._pair_force,
+            self.pair_j, self._pair_slot, self.history, self._ball_params, dt, self._pair_force,
             self._pair_torque_j, self.force, self.torque, self.strain_energy, self.slip_work,
             self.dashpot_work,
         )  # fmt: skip
@@ -262,7 +271,7 @@ class Simulation:
                 self.spin,
                 self.radius,
                 self.mass,
-                self.dt,
+                dt,
                 self.plane_point,
                 self.plane_normal,
                 self.plane_velocity,
@@ -295,15 +304,13 @@ class Simulation:
                 self.boundary_work,
                 numba.config.NUMBA_NUM_THREADS,
                 self.col_start,
-                self.col_pair,
                 self._pair_force,
                 self._pair_torque_j,
             )
         else:
             forces.gather_pair_forces(
-                self.col_start, self.col_pair, self._pair_force, self._pair_torque_j,
-                self.force, self.torque,
-            )  # fmt: skip
+                self.col_start, self._pair_force, self._pair_torque_j, self.force, self.torque
+            )
             errors = 0
         if errors:
             raise DraglineSimError(
@@ -313,25 +320,37 @@ class Simulation:
             )
 
     def step(self, steps: int = 1) -> None:
-        """Advance ``steps`` time steps."""
-        for _ in range(int(steps)):
-            self._step()
+        """Advance ``steps`` time steps; on return velocities are at the last whole step.
 
-    def _step(self) -> None:
+        Between steps of one call the second half kick of a step and the first of the next
+        run as one sweep (:func:`integrate.kick_kick_drift`), with identical results.
+        """
+        steps = int(steps)
+        for k in range(steps):
+            if k == 0:
+                moved2 = integrate.kick_drift(
+                    self.position, self.velocity, self.spin, self.force, self.torque,
+                    self.mass, self.inertia, self.gravity, self.dt, self.local_damping,
+                    self.position_at_build,
+                )  # fmt: skip
+            else:
+                bad, moved2 = integrate.kick_kick_drift(
+                    self.position, self.velocity, self.spin, self.force, self.torque,
+                    self.mass, self.inertia, self.gravity, self.dt, self.local_damping,
+                    self.position_at_build, self.speed_limit,
+                )  # fmt: skip
+                self._end_step(bad)
+            self._move_and_compute_forces(moved2)
+        if steps > 0:
+            bad = integrate.kick(
+                self.velocity, self.spin, self.force, self.torque, self.mass, self.inertia,
+                self.gravity, self.dt, self.local_damping, self.speed_limit,
+            )  # fmt: skip
+            self._end_step(bad)
+
+    def _move_and_compute_forces(self, moved2: float) -> None:
+        """After the drift: move the boundaries, rebuild the lists if needed, compute forces."""
         dt = self.dt
-        moved2 = integrate.kick_drift(
-            self.position,
-            self.velocity,
-            self.spin,
-            self.force,
-            self.torque,
-            self.mass,
-            self.inertia,
-            self.gravity,
-            dt,
-            self.local_damping,
-            self.position_at_build,
-        )
         self.time += dt
         if len(self.plane_point):
             self.plane_point += self.plane_velocity * dt
@@ -348,18 +367,9 @@ class Simulation:
         if rebuild:
             self._rebuild()
         self._compute_forces()
-        bad = integrate.kick(
-            self.velocity,
-            self.spin,
-            self.force,
-            self.torque,
-            self.mass,
-            self.inertia,
-            self.gravity,
-            dt,
-            self.local_damping,
-            self.speed_limit,
-        )
+
+    def _end_step(self, bad: int) -> None:
+        """Count a finished step; raise if the kick found particles over the speed limit."""
         self.step_count += 1
         if bad:
             speed = np.linalg.norm(self.velocity, axis=1)
@@ -551,9 +561,7 @@ class Simulation:
         build_vertices = sim.mesh_vertices_at_build
         sim._prepare_meshes()
         sim.mesh_vertices_at_build = build_vertices
-        n_pairs = len(sim.pair_j)
-        sim._pair_force = np.zeros((n_pairs, 3))
-        sim._pair_torque_j = np.zeros((n_pairs, 3))
+        sim._allocate_pair_buffers()
         return sim
 
 

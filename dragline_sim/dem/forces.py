@@ -37,6 +37,7 @@ def pair_forces(
     mass,
     row_start,
     pair_j,
+    pair_slot,
     history,
     params,
     dt,
@@ -52,8 +53,9 @@ def pair_forces(
 
     Sets force/torque (N, 3) of each particle i to the sum over its own row; stores what body j
     of each pair receives in pair_force (P, 3) (the force on i: j gets minus it) and
-    pair_torque_j (P, 3), for :func:`gather_pair_forces`. Sets strain_energy (N,) (J, row sums)
-    and adds to slip_work/dashpot_work (N,).
+    pair_torque_j (P, 3) at row ``pair_slot[p]``, the pair's place in j's column list, so that
+    :func:`gather_pair_forces` reads each particle's share contiguously. Sets strain_energy
+    (N,) (J, row sums) and adds to slip_work/dashpot_work (N,).
     """
     n = position.shape[0]
     constants = params_tuple(params)
@@ -73,11 +75,9 @@ def pair_forces(
             rj = radius[j]
             overlap = ri + rj - dist
             if overlap <= 0.0 and not history[p, H_OVERLAP] > 0.0:
-                # apart now and at the last step (or a new pair): the history is already clear
+                # apart now and at the last step (or a new pair): the history is already clear,
+                # and so are the j-side buffers (zeroed at allocation or when the pair parted)
                 history[p, H_OVERLAP] = overlap
-                for d in range(3):
-                    pair_force[p, d] = 0.0
-                    pair_torque_j[p, d] = 0.0
                 continue
             if overlap <= 0.0:
                 _, _, _, _, released, _ = linear_contact_force(
@@ -98,9 +98,10 @@ def pair_forces(
                     dt,
                 )
                 e_slip += released
+                c = pair_slot[p]
                 for d in range(3):
-                    pair_force[p, d] = 0.0
-                    pair_torque_j[p, d] = 0.0
+                    pair_force[c, d] = 0.0
+                    pair_torque_j[c, d] = 0.0
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
             li = ri - 0.5 * overlap  # lever arms from each centre to the contact point
@@ -129,9 +130,10 @@ def pair_forces(
             fx, fy, fz, strain, slip, dashpot = linear_contact_force(
                 overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], constants, history, p, dt
             )
-            pair_force[p, 0] = fx
-            pair_force[p, 1] = fy
-            pair_force[p, 2] = fz
+            c = pair_slot[p]
+            pair_force[c, 0] = fx
+            pair_force[c, 1] = fy
+            pair_force[c, 2] = fz
             # torque = lever * n x f on both bodies (f on i; -f at -lj n on j gives lj n x f)
             cx = ny * fz - nz * fy
             cy = nz * fx - nx * fz
@@ -142,9 +144,9 @@ def pair_forces(
             tix += li * cx
             tiy += li * cy
             tiz += li * cz
-            pair_torque_j[p, 0] = lj * cx
-            pair_torque_j[p, 1] = lj * cy
-            pair_torque_j[p, 2] = lj * cz
+            pair_torque_j[c, 0] = lj * cx
+            pair_torque_j[c, 1] = lj * cy
+            pair_torque_j[c, 2] = lj * cz
             e_strain += strain
             e_slip += slip
             e_dashpot += dashpot
@@ -212,7 +214,6 @@ def facet_forces(
     boundary_work,
     threads,
     col_start,
-    col_pair,
     pair_force,
     pair_torque_j,
 ):
@@ -227,7 +228,7 @@ def facet_forces(
     accumulates slip, dashpot and boundary work (N,) (J). ``threads``: an upper bound of Numba
     thread ids (``numba.config.NUMBA_NUM_THREADS``), for per-thread scratch rows. Returns an
     ERROR_* bitmask. In the same pass, it completes the ball-ball forces of
-    :func:`pair_forces` (col_start, col_pair, pair_force, pair_torque_j: as in
+    :func:`pair_forces` (col_start, pair_force, pair_torque_j: as in
     :func:`gather_pair_forces`), which saves a sweep over the particles.
     """
     n = position.shape[0]
@@ -255,7 +256,7 @@ def facet_forces(
         r = radius[i]
         xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
         margin = NEAR_MARGIN * r
-        _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque)
+        _add_second_body_share(i, col_start, pair_force, pair_torque_j, force, torque)
         if not near_boundary[i]:  # fast path for the bulk: no boundary within reach
             if slot_key[i, 0] != KEY_EMPTY:
                 for k in range(n_slots):
@@ -533,22 +534,22 @@ def body_resultants(slot_body, slot_force, slot_point, reference, n_bodies):
 
 
 @njit(cache=True, inline="always")
-def _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque):
-    """Add to force/torque[i] what particle i receives as body j of its pairs."""
+def _add_second_body_share(i, col_start, pair_force, pair_torque_j, force, torque):
+    """Add to force/torque[i] what particle i receives as body j of its pairs (rows
+    col_start[i]:col_start[i+1] of pair_force/pair_torque_j, in column order)."""
     fx = 0.0
     fy = 0.0
     fz = 0.0
     tx = 0.0
     ty = 0.0
     tz = 0.0
-    for s in range(col_start[i], col_start[i + 1]):
-        p = col_pair[s]
-        fx -= pair_force[p, 0]
-        fy -= pair_force[p, 1]
-        fz -= pair_force[p, 2]
-        tx += pair_torque_j[p, 0]
-        ty += pair_torque_j[p, 1]
-        tz += pair_torque_j[p, 2]
+    for c in range(col_start[i], col_start[i + 1]):
+        fx -= pair_force[c, 0]
+        fy -= pair_force[c, 1]
+        fz -= pair_force[c, 2]
+        tx += pair_torque_j[c, 0]
+        ty += pair_torque_j[c, 1]
+        tz += pair_torque_j[c, 2]
     force[i, 0] += fx
     force[i, 1] += fy
     force[i, 2] += fz
@@ -558,8 +559,8 @@ def _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, fo
 
 
 @njit(cache=True, parallel=True)
-def gather_pair_forces(col_start, col_pair, pair_force, pair_torque_j, force, torque):
+def gather_pair_forces(col_start, pair_force, pair_torque_j, force, torque):
     """Add to force/torque (N, 3) what each particle receives as body j of its pairs (used when
     there are no boundaries; otherwise :func:`facet_forces` does it in the same pass)."""
     for i in prange(force.shape[0]):
-        _add_second_body_share(i, col_start, col_pair, pair_force, pair_torque_j, force, torque)
+        _add_second_body_share(i, col_start, pair_force, pair_torque_j, force, torque)

@@ -59,6 +59,54 @@ def kick_drift(
 
 
 @njit(cache=True, parallel=True)
+def kick_kick_drift(
+    position,
+    velocity,
+    spin,
+    force,
+    torque,
+    mass,
+    inertia,
+    gravity,
+    dt,
+    local_damping,
+    position_at_build,
+    speed_limit,
+):
+    """:func:`kick` of one step and :func:`kick_drift` of the next in one sweep (the same
+    arithmetic, in the same order, per particle: results are identical to the two calls).
+
+    Returns (number of particles over the speed limit after the kick, largest squared
+    displacement since the last rebuild).
+    """
+    n = position.shape[0]
+    half = 0.5 * dt
+    largest = 0.0
+    bad = 0
+    for i in prange(n):
+        m = mass[i]
+        inertia_i = inertia[i]
+        speed2 = 0.0
+        for d in range(3):
+            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
+            velocity[i, d] += f / m * half
+            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
+            speed2 += velocity[i, d] * velocity[i, d]
+        if not (speed2 <= speed_limit * speed_limit):
+            bad += 1
+        moved = 0.0
+        for d in range(3):
+            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
+            velocity[i, d] += f / m * half
+            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
+            position[i, d] += velocity[i, d] * dt
+            delta = position[i, d] - position_at_build[i, d]
+            moved += delta * delta
+        largest = max(largest, moved)
+    return bad, largest
+
+
+@njit(cache=True, parallel=True)
 def kick(velocity, spin, force, torque, mass, inertia, gravity, dt, local_damping, speed_limit):
     """Second half kick; returns the number of particles whose speed is NaN or over the limit."""
     n = velocity.shape[0]

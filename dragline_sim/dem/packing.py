@@ -138,7 +138,7 @@ def expand_to_porosity(
         wall_model=wall_model,
         gravity=(0.0, 0.0, 0.0),
     )
-    simulation_options.setdefault("dt", probe.critical_time_step() * 0.2)
+    simulation_options.setdefault("dt", probe.critical_time_step() * 0.1)
     planes: list[Plane] = box_walls(lo, hi, model=wall_model, top=True)
     sim = Simulation(
         position,
