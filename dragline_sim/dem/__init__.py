@@ -6,9 +6,9 @@ Public entry points live in :mod:`dragline_sim.dem.engine` (``Simulation``) and
 Two Numba settings are made here, before any kernel is compiled, unless the user set the
 corresponding environment variable:
 
-- threading layer: OpenMP first. Numba's default "workqueue" layer loses an order of magnitude
-  when another process shares the cores (measured: 1,250 against 5,100 steps/s on a 1,500-ball
-  bed, 2 threads, this 2-core machine), and OpenMP also scales better on a quiet machine.
+- threading layer: OpenMP first. On this project's 2-core machine Numba's default "workqueue"
+  layer ran the short per-step kernels ten times slower (bench/threading_layers.py: 1,027
+  against 10,725 steps/s on a 1,500-ball bed, 2 threads; figures in docs/benchmarks.md).
 - cache directory: one per hash of this package's sources. Numba's on-disk cache checks only
   the file that defines a kernel, so a kernel that inlines a changed function from another
   module (or reads a changed constant) would otherwise load stale machine code.

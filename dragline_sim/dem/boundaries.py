@@ -6,6 +6,7 @@ points into the particles' side. A mesh is rigid and moves by a prescribed :clas
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,10 +26,14 @@ def _vector(value, name: str) -> np.ndarray:
 
 @dataclass
 class Plane:
-    """An infinite plane wall. ``velocity`` (m/s) translates it; servo control sets it per step.
+    """An infinite plane wall. ``velocity`` (m/s) translates it.
 
     point: a point on the plane (m); normal: towards the particles (normalised on creation).
     model: contact parameters for ball-plane contacts (None: the simulation's wall model).
+    Servo control (a triaxial cell's walls): with ``servo_force_n`` set, the engine sets the
+    wall's velocity along its normal every step from the compressive force the particles exert
+    on it (:func:`servo_velocity`); a caller may change ``Simulation.plane_servo_force[k]``
+    between steps to follow a stress target as the wall area changes.
     """
 
     point: np.ndarray
@@ -36,6 +41,9 @@ class Plane:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     model: LinearContactModel | None = None
     name: str = "plane"
+    servo_force_n: float | None = None
+    servo_gain_m_per_s_per_n: float = 0.0
+    servo_max_speed_m_per_s: float = math.inf
 
     def __post_init__(self) -> None:
         self.point = _vector(self.point, f"plane {self.name!r} point")
@@ -45,6 +53,13 @@ class Plane:
         if length == 0.0:
             raise ConfigError(f"plane {self.name!r} has a zero normal")
         self.normal = normal / length
+        if self.servo_force_n is not None and not (
+            self.servo_gain_m_per_s_per_n > 0 and self.servo_max_speed_m_per_s > 0
+        ):
+            raise ConfigError(
+                f"plane {self.name!r}: a servo needs servo_gain_m_per_s_per_n > 0 and "
+                "servo_max_speed_m_per_s > 0"
+            )
 
 
 def box_walls(lo, hi, model: LinearContactModel | None = None, top: bool = False) -> list[Plane]:

@@ -27,7 +27,7 @@ import numba
 import numpy as np
 
 from dragline_sim.dem import forces, integrate, neighbours
-from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh
+from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh, servo_velocity
 from dragline_sim.dem.contact import N_HISTORY, LinearContactModel, new_history
 from dragline_sim.errors import (
     CheckpointError,
@@ -130,6 +130,7 @@ class Simulation:
             [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
         ).reshape(-1, len(self.ball_model.as_array()))
         self._ball_params = self.ball_model.as_array()
+        self._init_servos()
         self._prepare_meshes()
 
         self.dt = float(dt) if dt is not None else time_step_safety * self.critical_time_step()
@@ -151,6 +152,27 @@ class Simulation:
         self._compute_forces(dt=0.0)  # forces at t = 0: springs as given, no increment yet
 
     # --- set-up ---------------------------------------------------------------------------
+    def _init_servos(self) -> None:
+        """Servo targets (W,) N (NaN: no servo), gains and speed caps of the planes."""
+        self.plane_servo_force = np.array(
+            [np.nan if p.servo_force_n is None else p.servo_force_n for p in self.planes]
+        )
+        self._servo_gain = np.array([p.servo_gain_m_per_s_per_n for p in self.planes])
+        self._servo_max_speed = np.array([p.servo_max_speed_m_per_s for p in self.planes])
+        self._servo_planes = [k for k, p in enumerate(self.planes) if p.servo_force_n is not None]
+
+    def _apply_servos(self) -> None:
+        """Set each servo plane's velocity from the force the particles now exert on it."""
+        if not self._servo_planes:
+            return
+        force, _moment = self._body_resultants()
+        for k in self._servo_planes:
+            pushed = -float(np.dot(force[k], self.plane_normal[k]))
+            speed = servo_velocity(
+                pushed, self.plane_servo_force[k], self._servo_gain[k], self._servo_max_speed[k]
+            )
+            self.plane_velocity[k] = speed * self.plane_normal[k]
+
     def _prepare_meshes(self) -> None:
         """Concatenate meshes into global vertex/face/edge arrays for the facet kernel."""
         faces, face_edges, face_mesh = [], [], []
@@ -367,6 +389,7 @@ class Simulation:
         if rebuild:
             self._rebuild()
         self._compute_forces()
+        self._apply_servos()
 
     def _end_step(self, bad: int) -> None:
         """Count a finished step; raise if the kick found particles over the speed limit."""
@@ -449,12 +472,25 @@ class Simulation:
 
         Moments are about the plane's point, or the mesh's current motion centre.
         """
+        force, moment = self._body_resultants()
+        return {name: (force[k], moment[k]) for k, name in enumerate(self.boundary_names)}
+
+    def _body_resultants(self) -> tuple[np.ndarray, np.ndarray]:
+        """(force (B, 3), moment (B, 3)) on planes then meshes, in boundary order."""
         reference = np.concatenate([self.plane_point, self.mesh_center]).reshape(-1, 3)
-        force, moment = forces.body_resultants(
+        return forces.body_resultants(
             self.slot_body, self.slot_force, self.slot_point, reference, len(reference)
         )
-        names = [p.name for p in self.planes] + [m.name for m in self.meshes]
-        return {name: (force[k], moment[k]) for k, name in enumerate(names)}
+
+    @property
+    def boundary_names(self) -> list[str]:
+        """Names of the planes then the meshes, made unique by a numeric suffix if repeated."""
+        names, seen = [], {}
+        for body in [*self.planes, *self.meshes]:
+            count = seen.get(body.name, 0)
+            seen[body.name] = count + 1
+            names.append(body.name if count == 0 else f"{body.name}_{count}")
+        return names
 
     def contact_count(self) -> int:
         """Number of ball-ball contacts with positive overlap."""
@@ -487,7 +523,16 @@ class Simulation:
             "gravity": self.gravity.tolist(),
             "ball_model": dataclasses.asdict(self.ball_model),
             "wall_model": dataclasses.asdict(self.wall_model),
-            "planes": [{"name": p.name, "model": _model_dict(p.model)} for p in self.planes],
+            "planes": [
+                {
+                    "name": p.name,
+                    "model": _model_dict(p.model),
+                    "servo_force_n": None if np.isnan(target) else float(target),
+                    "servo_gain_m_per_s_per_n": p.servo_gain_m_per_s_per_n,
+                    "servo_max_speed_m_per_s": p.servo_max_speed_m_per_s,
+                }
+                for p, target in zip(self.planes, self.plane_servo_force, strict=True)
+            ],
             "meshes": [
                 {"name": m.name, "model": _model_dict(m.model), "motion": _motion_dict(m.motion)}
                 for m in self.meshes
@@ -524,6 +569,9 @@ class Simulation:
                 velocity=arrays["plane_velocity"][k],
                 model=_model_from(p["model"]),
                 name=p["name"],
+                servo_force_n=p["servo_force_n"],
+                servo_gain_m_per_s_per_n=p["servo_gain_m_per_s_per_n"],
+                servo_max_speed_m_per_s=p["servo_max_speed_m_per_s"],
             )
             for k, p in enumerate(meta["planes"])
         ]
@@ -555,6 +603,7 @@ class Simulation:
         for name in _STATE_ARRAYS:
             setattr(sim, name, np.ascontiguousarray(arrays[name]))
         sim._ball_params = sim.ball_model.as_array()
+        sim._init_servos()
         sim._body_params = np.array(
             [(b.model or sim.wall_model).as_array() for b in [*planes, *meshes]]
         ).reshape(-1, len(sim._ball_params))

@@ -112,6 +112,21 @@ def test_cli_runs_and_reports_errors(tmp_path: Path, capsys) -> None:
     assert "does not exist" in capsys.readouterr().err
 
 
+def test_a_packing_file_starts_a_run(tmp_path: Path) -> None:
+    """A bed made elsewhere (CSV) is what the run starts from."""
+    from dragline_sim.dem.packing_io import Packing, write_csv
+
+    position = np.array([[0.01, 0.01, 0.005], [0.03, 0.01, 0.005], [0.02, 0.03, 0.02]])
+    write_csv(tmp_path / "bed.csv", Packing.from_arrays(position, np.full(3, 0.004)))
+    text = SCENARIO.replace('source = "random"', 'source = "file"\nfile = "bed.csv"')
+    (tmp_path / "s.toml").write_text(text)
+    from dragline_sim.dem.scenario import build_simulation
+
+    sim = build_simulation(load_scenario(tmp_path / "s.toml"))
+    np.testing.assert_array_equal(sim.position, position)
+    assert np.all(sim.radius == 0.004)
+
+
 def test_bundled_scenarios_parse() -> None:
     for path in sorted(Path(__file__).parents[3].joinpath("scenarios").glob("*.toml")):
         assert load_scenario(path).settings.steps > 0
