@@ -482,6 +482,11 @@ class Simulation:
             self.slot_body, self.slot_force, self.slot_point, reference, len(reference)
         )
 
+    def mesh_surface(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All meshes at the current time: world vertices (V, 3) m, faces (F, 3) into them, and
+        each face's mesh index (F,)."""
+        return self._vertices.copy(), self._faces.copy(), self._face_mesh.copy()
+
     @property
     def boundary_names(self) -> list[str]:
         """Names of the planes then the meshes, made unique by a numeric suffix if repeated."""

@@ -18,8 +18,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
 from dragline_sim.dem.scenario import Scenario, build_simulation, parse_scenario
@@ -97,17 +95,20 @@ def _truncate_csv(path: Path, last_step: int) -> None:
 
 
 class RunFolder:
-    """Writes a run's outputs; ``frames`` remembers the VTK frames for the .pvd collections."""
+    """Writes a run's outputs; the frame lists feed the ParaView .pvd collections."""
 
     def __init__(self, folder: Path, sim: Simulation):
         self.folder = folder
         self.particle_frames: list[tuple[float, str]] = []
         self.mesh_frames: list[tuple[float, str]] = []
         self.csv = TimeSeriesCsv(folder / "timeseries.csv", _columns(sim))
-        for existing in sorted(folder.glob("particles_*.vtp")):
-            step = int(existing.stem.split("_")[1])
-            if step <= sim.step_count:
-                self.particle_frames.append((step * sim.dt, existing.name))
+        # a resumed run keeps the frames written up to its checkpoint
+        for frames, pattern in ((self.particle_frames, "particles_*.vtp"),
+                                (self.mesh_frames, "meshes_*.vtp")):  # fmt: skip
+            for existing in sorted(folder.glob(pattern)):
+                step = int(existing.stem.split("_")[1])
+                if step <= sim.step_count:
+                    frames.append((step * sim.dt, existing.name))
 
     def record(self, sim: Simulation) -> None:
         self.csv.append(_row(sim))
@@ -123,19 +124,9 @@ class RunFolder:
         self.particle_frames.append((sim.time, name))
         write_pvd(self.folder / "particles.pvd", self.particle_frames)
         if sim.meshes:
-            offset = 0
-            vertices = sim._vertices
-            faces_all = []
-            for mesh in sim.meshes:
-                faces_all.append(mesh.faces + offset)
-                offset += len(mesh.vertices)
+            vertices, faces, mesh_index = sim.mesh_surface()
             mesh_name = f"meshes_{sim.step_count:09d}.vtp"
-            write_mesh_vtk(
-                self.folder / mesh_name,
-                vertices,
-                np.concatenate(faces_all),
-                {"mesh_id": sim._face_mesh},
-            )
+            write_mesh_vtk(self.folder / mesh_name, vertices, faces, {"mesh_id": mesh_index})
             self.mesh_frames.append((sim.time, mesh_name))
             write_pvd(self.folder / "meshes.pvd", self.mesh_frames)
 
