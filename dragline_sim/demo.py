@@ -1,8 +1,9 @@
 """``dragline demo``: the main job on its embedded defaults.
 
-For now: a small DEM bed deposited under gravity and a flat blade dragged through it, printing
-the settled bed's figures and the blade's drag force. It grows with the project (the detector
-node on the sample bag, a bucket-fill payload curve).
+For now: a small DEM bed deposited under gravity and a flat blade dragged through it at
+0.5 m/s, printing the settled bed's figures and the blade's drag force against distance (it
+rises as the blade compacts the material against the box's far wall). It grows with the
+project (the detector node on the sample bag, a bucket-fill payload curve).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def blade_mesh(width_y: float, height_z: float, x: float, z0: float) -> Triangle
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dragline demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--particles", type=int, default=BED["count"])
-    parser.add_argument("--drag-steps", type=int, default=6000)
+    parser.add_argument("--drag-steps", type=int, default=12000)
     parser.add_argument("--threads", type=int, default=None)
     args = parser.parse_args(argv)
     started = time.perf_counter()
@@ -73,9 +74,9 @@ def main(argv: list[str] | None = None) -> int:
         f"[demo] settled after {bed.step_count} steps: bed height {top * 1e3:.1f} mm, "
         f"packing fraction {phi:.3f}, coordination number {z:.2f}"
     )
-    speed = 0.1
+    speed = 0.5
     depth = 0.5 * top
-    blade = blade_mesh(ly, 0.1, x=0.01, z0=top - depth)
+    blade = blade_mesh(ly, 0.1, x=0.0, z0=top - depth)  # starts on the x = 0 wall
     blade.motion = RigidMotion(linear_velocity=(speed, 0.0, 0.0))
     sim = Simulation(
         bed.position,
@@ -88,12 +89,12 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
     )
     print(f"[demo] dragging a blade {depth * 1e3:.0f} mm deep at {speed} m/s:")
-    print("   distance_mm  drag_force_N")
+    print("   distance_mm  drag_force_N (resisting the blade's motion)")
     chunk = max(1, args.drag_steps // 8)
     for _ in range(8):
         sim.step(chunk)
         force, _moment = sim.boundary_forces()["blade"]
-        print(f"   {speed * sim.time * 1e3:11.1f}  {force[0]:12.3f}")
+        print(f"   {speed * sim.time * 1e3:11.1f}  {-force[0]:12.3f}")
     print(f"[demo] done in {time.perf_counter() - started:.1f} s")
     return 0
 
