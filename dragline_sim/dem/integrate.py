@@ -21,106 +21,78 @@ def _damped(f: float, v: float, local_damping: float) -> float:
     return f - local_damping * abs(f) * (1.0 if v > 0.0 else -1.0)
 
 
+@njit(cache=True, inline="always")
+def _half_kick(i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping):
+    """v += (F/m + g) dt/2 and w += T/I dt/2 for particle i; returns its new speed squared."""
+    m = mass[i]
+    speed2 = 0.0
+    for d in range(3):
+        f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
+        velocity[i, d] += f / m * half
+        spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia[i] * half
+        speed2 += velocity[i, d] * velocity[i, d]
+    return speed2
+
+
+@njit(cache=True, inline="always")
+def _drift(i, position, velocity, dt, position_at_build):
+    """x += v dt (eq. 3.5) for particle i; returns its squared displacement since the rebuild."""
+    moved = 0.0
+    for d in range(3):
+        position[i, d] += velocity[i, d] * dt
+        delta = position[i, d] - position_at_build[i, d]
+        moved += delta * delta
+    return moved
+
+
 @njit(cache=True, parallel=True)
-def kick_drift(
-    position,
-    velocity,
-    spin,
-    force,
-    torque,
-    mass,
-    inertia,
-    gravity,
-    dt,
-    local_damping,
-    position_at_build,
-):
+def kick_drift(position, velocity, spin, force, torque, mass, inertia, gravity, dt,
+               local_damping, position_at_build):  # fmt: skip
     """Half kick then drift; returns the largest squared displacement since the last rebuild.
 
     position, velocity, spin, force, torque: (N, 3) SI; mass, inertia (N,) kg, kg m^2;
     gravity (3,) m/s^2; position_at_build (N, 3) m.
     """
-    n = position.shape[0]
     half = 0.5 * dt
     largest = 0.0
-    for i in prange(n):
-        m = mass[i]
-        inertia_i = inertia[i]
-        moved = 0.0
-        for d in range(3):
-            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
-            velocity[i, d] += f / m * half
-            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
-            position[i, d] += velocity[i, d] * dt
-            delta = position[i, d] - position_at_build[i, d]
-            moved += delta * delta
-        largest = max(largest, moved)
+    for i in prange(position.shape[0]):
+        _half_kick(i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping)
+        largest = max(largest, _drift(i, position, velocity, dt, position_at_build))
     return largest
 
 
 @njit(cache=True, parallel=True)
-def kick_kick_drift(
-    position,
-    velocity,
-    spin,
-    force,
-    torque,
-    mass,
-    inertia,
-    gravity,
-    dt,
-    local_damping,
-    position_at_build,
-    speed_limit,
-):
+def kick_kick_drift(position, velocity, spin, force, torque, mass, inertia, gravity, dt,
+                    local_damping, position_at_build, speed_limit):  # fmt: skip
     """:func:`kick` of one step and :func:`kick_drift` of the next in one sweep (the same
     arithmetic, in the same order, per particle: results are identical to the two calls).
 
     Returns (number of particles over the speed limit after the kick, largest squared
     displacement since the last rebuild).
     """
-    n = position.shape[0]
     half = 0.5 * dt
     largest = 0.0
     bad = 0
-    for i in prange(n):
-        m = mass[i]
-        inertia_i = inertia[i]
-        speed2 = 0.0
-        for d in range(3):
-            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
-            velocity[i, d] += f / m * half
-            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
-            speed2 += velocity[i, d] * velocity[i, d]
-        if not (speed2 <= speed_limit * speed_limit):
+    for i in prange(position.shape[0]):
+        speed2 = _half_kick(
+            i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping
+        )
+        if not (speed2 <= speed_limit * speed_limit):  # also true for NaN
             bad += 1
-        moved = 0.0
-        for d in range(3):
-            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
-            velocity[i, d] += f / m * half
-            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
-            position[i, d] += velocity[i, d] * dt
-            delta = position[i, d] - position_at_build[i, d]
-            moved += delta * delta
-        largest = max(largest, moved)
+        _half_kick(i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping)
+        largest = max(largest, _drift(i, position, velocity, dt, position_at_build))
     return bad, largest
 
 
 @njit(cache=True, parallel=True)
 def kick(velocity, spin, force, torque, mass, inertia, gravity, dt, local_damping, speed_limit):
     """Second half kick; returns the number of particles whose speed is NaN or over the limit."""
-    n = velocity.shape[0]
     half = 0.5 * dt
     bad = 0
-    for i in prange(n):
-        m = mass[i]
-        inertia_i = inertia[i]
-        speed2 = 0.0
-        for d in range(3):
-            f = _damped(force[i, d] + m * gravity[d], velocity[i, d], local_damping)
-            velocity[i, d] += f / m * half
-            spin[i, d] += _damped(torque[i, d], spin[i, d], local_damping) / inertia_i * half
-            speed2 += velocity[i, d] * velocity[i, d]
+    for i in prange(velocity.shape[0]):
+        speed2 = _half_kick(
+            i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping
+        )
         if not (speed2 <= speed_limit * speed_limit):  # also true for NaN
             bad += 1
     return bad
