@@ -38,7 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(args.scenario)
         if args.command == "check":
-            print(f"{args.scenario}: ok ({scenario.settings.steps} steps)")
+            from dragline_sim.dem.scenario import boundaries
+
+            planes, meshes = boundaries(scenario)  # loads and checks the mesh files too
+            print(
+                f"{args.scenario}: ok ({scenario.settings.steps} steps, {len(planes)} planes, "
+                f"{len(meshes)} meshes)"
+            )
             return 0
         overrides = {}
         if args.steps is not None:

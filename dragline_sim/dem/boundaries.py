@@ -129,9 +129,8 @@ class RigidMotion:
         times = self.times
         if t >= times[-1]:
             return self.positions[-1], self.rotations[-1], np.zeros(3), np.zeros(3)
-        if t <= times[0]:
-            k = 0
-            t = times[0]
+        if t <= times[0]:  # held at the first waypoint until its time
+            return self.positions[0], self.rotations[0], np.zeros(3), np.zeros(3)
         else:
             k = int(np.searchsorted(times, t, side="right") - 1)
         span = times[k + 1] - times[k]

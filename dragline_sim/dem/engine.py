@@ -150,6 +150,7 @@ class Simulation:
         self.history = new_history(0)
         self._rebuild(first=True)
         self._compute_forces(dt=0.0)  # forces at t = 0: springs as given, no increment yet
+        self._apply_servos()
 
     # --- set-up ---------------------------------------------------------------------------
     def _init_servos(self) -> None:
@@ -334,11 +335,17 @@ class Simulation:
                 self.col_start, self._pair_force, self._pair_torque_j, self.force, self.torque
             )
             errors = 0
-        if errors:
+        if errors & forces.ERROR_FACET_SLOTS:
             raise DraglineSimError(
                 f"step {self.step_count}: a particle touched more boundary facets than its "
-                f"{self.slot_key.shape[1]} contact slots (error bits {errors}); pass a larger "
-                "facet_slots, or coarsen the mesh where balls are smaller than its triangles"
+                f"{self.slot_key.shape[1]} contact slots; pass a larger facet_slots, or coarsen "
+                "the mesh where balls are smaller than its triangles"
+            )
+        if errors & forces.ERROR_FACET_CANDIDATES:
+            raise DraglineSimError(
+                f"step {self.step_count}: more than {forces.MAX_MESH_CANDIDATES} mesh features "
+                "lie within reach of one particle; coarsen the mesh (its triangles are much "
+                "smaller than the particles)"
             )
 
     def step(self, steps: int = 1) -> None:
@@ -436,10 +443,13 @@ class Simulation:
 
         Masses and inertias follow; stiffness from E* follows the new radii automatically.
         """
+        automatic_limit = math.isclose(self.speed_limit, 0.5 * float(self.radius.min()) / self.dt)
         density = self.mass / (4.0 / 3.0 * math.pi * self.radius**3)
         self.radius = np.ascontiguousarray(self.radius * factor)
         self.mass = np.ascontiguousarray(4.0 / 3.0 * math.pi * self.radius**3 * density)
         self.inertia = 0.4 * self.mass * self.radius**2
+        if automatic_limit:  # the default limit follows the radii; a user's limit stays
+            self.speed_limit = 0.5 * float(self.radius.min()) / self.dt
         self._rebuild()  # forces follow at the next step
 
     def max_speed(self) -> float:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -163,24 +164,36 @@ def run_scenario(
         outputs.record(sim)
         if s.snapshot_every:
             outputs.snapshot(sim)
-    remaining = s.steps - sim.step_count
-    every = max(1, s.output_every)
+    intervals = [k for k in (s.output_every, s.snapshot_every, s.checkpoint_every) if k > 0]
+    chunk = math.gcd(*intervals) if intervals else max(1, s.steps)
 
-    def on_chunk(sim: Simulation) -> None:
-        outputs.record(sim)
-        if s.snapshot_every and sim.step_count % s.snapshot_every == 0:
+    def on_boundary(sim: Simulation) -> None:
+        step = sim.step_count
+        if s.output_every and step % s.output_every == 0:
+            outputs.record(sim)
+        if s.snapshot_every and step % s.snapshot_every == 0:
             outputs.snapshot(sim)
-        if s.checkpoint_every and sim.step_count % s.checkpoint_every == 0:
+        if s.checkpoint_every and step % s.checkpoint_every == 0:
             sim.save_checkpoint(checkpoint)
 
+    from tqdm import tqdm
+
+    bar = tqdm(total=s.steps, initial=sim.step_count, desc=s.name, unit="step",
+               disable=not progress)  # fmt: skip
     try:
-        if remaining > 0:
-            sim.run(
-                remaining, every=every, callback=on_chunk, progress=progress, description=s.name
-            )
+        with bar:
+            while sim.step_count < s.steps:
+                # advance to the next multiple of the output intervals (or the end)
+                target = min(s.steps, (sim.step_count // chunk + 1) * chunk)
+                k = target - sim.step_count
+                sim.step(k)
+                bar.update(k)
+                on_boundary(sim)
     finally:
-        sim.save_checkpoint(checkpoint)
+        # on a blow-up or Ctrl-C the state may be broken or mid-step: the last periodic
+        # checkpoint stays as it is, and a rerun resumes from there
         outputs.csv.close()
+    sim.save_checkpoint(checkpoint)
     energies = sim.energies()
     summary = {
         "name": s.name,

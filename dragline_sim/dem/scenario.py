@@ -39,6 +39,7 @@ A scenario (SI units; every key is listed in ``scenarios/README.md``)::
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +55,13 @@ from dragline_sim.dem.insertion import insert_random
 from dragline_sim.errors import ConfigError
 
 SOURCES = ("deposit", "expand", "random", "file")
+PLANE_REQUIRED = {"point_m", "normal"}
+PLANE_OPTIONAL = {"velocity_m_per_s", "name", "contact", "servo_force_n",
+                  "servo_gain_m_per_s_per_n", "servo_max_speed_m_per_s"}  # fmt: skip
+MESH_REQUIRED = {"file"}
+MESH_OPTIONAL = {"scale", "name", "contact", "linear_velocity_m_per_s",
+                 "angular_velocity_rad_per_s", "center_m", "waypoint_times_s",
+                 "waypoint_positions_m", "waypoint_rotations_rad"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -134,9 +142,29 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
     )
     if particles.get("source", "deposit") not in SOURCES:
         raise ConfigError(f"{where}: particles.source must be one of {SOURCES}")
+    if particles.get("source", "deposit") != "file" and "size" in particles:
+        size_distribution.from_config(particles["size"])  # a bad size table fails here
     contact = data.get("contact", {})
     if "ball" not in contact:
         raise ConfigError(f"{where}: a [contact.ball] table is required")
+    if set(contact) - {"ball", "wall"}:
+        raise ConfigError(
+            f"{where}: unknown [contact.*] tables {sorted(set(contact) - {'ball', 'wall'})}"
+        )
+    for kind, entries, required, optional in (
+        ("planes", data.get("planes", []), PLANE_REQUIRED, PLANE_OPTIONAL),
+        ("meshes", data.get("meshes", []), MESH_REQUIRED, MESH_OPTIONAL),
+    ):
+        for k, entry in enumerate(entries):
+            missing = required - set(entry)
+            unknown_keys = set(entry) - required - optional
+            if missing or unknown_keys:
+                raise ConfigError(
+                    f"{where}: [[{kind}]] entry {k}: missing {sorted(missing)}, unknown "
+                    f"{sorted(unknown_keys)}; valid keys: {sorted(required | optional)}"
+                )
+            if "contact" in entry:
+                LinearContactModel.from_config(entry["contact"])
     ball = LinearContactModel.from_config(contact["ball"])
     wall = LinearContactModel.from_config(contact["wall"]) if "wall" in contact else None
     box = _table(data, "box", {"lo_m", "hi_m", "top"}, where) or None
@@ -160,7 +188,8 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(path.read_text(), path.parent, str(path))
 
 
-def _boundaries(scenario: Scenario) -> tuple[list[Plane], list[TriangleMesh]]:
+def boundaries(scenario: Scenario) -> tuple[list[Plane], list[TriangleMesh]]:
+    """The scenario's planes (box walls first) and meshes, mesh files loaded and checked."""
     planes: list[Plane] = []
     if scenario.box:
         planes += box_walls(
@@ -175,6 +204,9 @@ def _boundaries(scenario: Scenario) -> tuple[list[Plane], list[TriangleMesh]]:
                 velocity=p.get("velocity_m_per_s", (0, 0, 0)),
                 model=model,
                 name=p.get("name", f"plane{k}"),
+                servo_force_n=p.get("servo_force_n"),
+                servo_gain_m_per_s_per_n=p.get("servo_gain_m_per_s_per_n", 0.0),
+                servo_max_speed_m_per_s=p.get("servo_max_speed_m_per_s", math.inf),
             )
         )
     meshes = []
@@ -185,6 +217,9 @@ def _boundaries(scenario: Scenario) -> tuple[list[Plane], list[TriangleMesh]]:
             linear_velocity=m.get("linear_velocity_m_per_s", (0, 0, 0)),
             angular_velocity=m.get("angular_velocity_rad_per_s", (0, 0, 0)),
             center=m.get("center_m", (0, 0, 0)),
+            times=m.get("waypoint_times_s"),
+            positions=m.get("waypoint_positions_m"),
+            rotations=m.get("waypoint_rotations_rad"),
         )
         model = LinearContactModel.from_config(m["contact"]) if "contact" in m else None
         meshes.append(
@@ -204,7 +239,7 @@ def build_simulation(scenario: Scenario, progress: bool = False) -> Simulation:
     s = scenario.settings
     p = scenario.particles
     rng = np.random.default_rng(s.seed)
-    planes, meshes = _boundaries(scenario)
+    planes, meshes = boundaries(scenario)
     density = float(p.get("density_kg_per_m3", 2500.0))
     options = dict(
         gravity=s.gravity_m_per_s2,

@@ -92,6 +92,9 @@ def test_resuming_a_different_scenario_is_refused(tmp_path: Path) -> None:
         (('source = "random"', 'source = "magic"'), "particles.source"),
         (("[contact.ball]", "[contact.other]"), r"\[contact.ball\]"),
         (("count = 60", "count = 60 60"), "not valid TOML"),
+        (('kind = "uniform"', 'kind = "nonsense"'), "kind"),
+        (("[box]", "[[planes]]\nnormal = [0, 0, 1]\n\n[box]"), r"missing \['point_m'\]"),
+        (("[box]", "[contact.walls]\nfriction = 0.1\n\n[box]"), r"unknown \[contact"),
     ],
 )
 def test_invalid_scenarios_name_the_problem(edit: tuple[str, str], message: str) -> None:
@@ -125,6 +128,18 @@ def test_a_packing_file_starts_a_run(tmp_path: Path) -> None:
     sim = build_simulation(load_scenario(tmp_path / "s.toml"))
     np.testing.assert_array_equal(sim.position, position)
     assert np.all(sim.radius == 0.004)
+
+
+def test_a_blow_up_writes_no_broken_checkpoint(tmp_path: Path) -> None:
+    """A run that blows up raises, and leaves no checkpoint of its broken state behind."""
+    from dragline_sim.errors import SimulationBlowUpError
+
+    bad = parse_scenario(SCENARIO.replace("[simulation]", "[simulation]\ndt_s = 0.01"))
+    with pytest.raises(SimulationBlowUpError):
+        run_scenario(bad, tmp_path, progress=False)
+    assert not (tmp_path / "tiny" / "checkpoint.npz").exists()
+    rows = list(csv.DictReader((tmp_path / "tiny" / "timeseries.csv").open()))
+    assert [int(r["step"]) for r in rows] == [0]  # what was recorded before the failure
 
 
 def test_bundled_scenarios_parse() -> None:
