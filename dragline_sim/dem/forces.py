@@ -71,14 +71,18 @@ def pair_forces(
             dx = position[j, 0] - position[i, 0]
             dy = position[j, 1] - position[i, 1]
             dz = position[j, 2] - position[i, 2]
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            d2 = dx * dx + dy * dy + dz * dz
             rj = radius[j]
-            overlap = ri + rj - dist
-            if overlap <= 0.0 and not history[p, H_OVERLAP] > 0.0:
+            reach = ri + rj
+            if d2 >= reach * reach and not history[p, H_OVERLAP] > 0.0:
                 # apart now and at the last step (or a new pair): the history is already clear,
-                # and so are the j-side buffers (zeroed at allocation or when the pair parted)
-                history[p, H_OVERLAP] = overlap
+                # and so are the j-side buffers (zeroed at allocation or when the pair parted).
+                # Keep the gap for eq. 3.11 without a square root: (d^2 - S^2) / 2S equals
+                # d - S to first order in the gap (relative error gap / 2S).
+                history[p, H_OVERLAP] = -(d2 - reach * reach) / (2.0 * reach)
                 continue
+            dist = math.sqrt(d2)
+            overlap = reach - dist
             if overlap <= 0.0:
                 _, _, _, _, released, _ = linear_contact_force(
                     overlap,
