@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -28,12 +27,7 @@ DENSITY = 2500.0  # kg/m^3
 KN = 1.0e5  # N/m, normal stiffness of the impact tests
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def _sphere_mass(radius: float, density: float = DENSITY) -> float:

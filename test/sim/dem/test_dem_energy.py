@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -28,12 +27,7 @@ CRITICAL_STEP = math.sqrt(4.0 / 3.0 * math.pi * R_MIN**3 * DENSITY / KN)  # sqrt
 BOX = 0.08  # m, square floor side
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def _lattice(n_side: int, layers: int, spacing: float, z0: float, rng) -> np.ndarray:

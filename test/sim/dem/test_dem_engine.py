@@ -28,12 +28,7 @@ MODEL = LinearContactModel(
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def _paddle(name: str, x: float, motion: RigidMotion) -> TriangleMesh:

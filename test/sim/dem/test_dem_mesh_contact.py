@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 import trimesh
@@ -32,12 +31,7 @@ MODEL = LinearContactModel(normal_stiffness=KN, friction=0.5)
 SIDE = 0.05  # m, side of the square meshes (5 radii)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def _square(z: float = 0.0) -> TriangleMesh:
