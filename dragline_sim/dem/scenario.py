@@ -237,10 +237,7 @@ def boundaries(scenario: Scenario) -> tuple[list[Plane], list[TriangleMesh]]:
 def build_simulation(scenario: Scenario, progress: bool = False) -> Simulation:
     """Generate or load the particles as the scenario says and return a ready Simulation."""
     s = scenario.settings
-    p = scenario.particles
-    rng = np.random.default_rng(s.seed)
     planes, meshes = boundaries(scenario)
-    density = float(p.get("density_kg_per_m3", 2500.0))
     options = dict(
         gravity=s.gravity_m_per_s2,
         dt=s.dt_s,
@@ -248,81 +245,56 @@ def build_simulation(scenario: Scenario, progress: bool = False) -> Simulation:
         local_damping=s.local_damping,
         threads=s.threads,
     )
-    source = p.get("source", "deposit")
-    if source == "file":
-        path = Path(p["file"])
-        loaded = packing_io.read_packing(path if path.is_absolute() else scenario.source_dir / path)
-        rho = loaded.density if loaded.density is not None else density
-        return Simulation(
-            loaded.position,
-            loaded.radius,
-            rho,
-            velocity=loaded.velocity,
-            ball_model=scenario.ball_model,
-            wall_model=scenario.wall_model,
-            planes=planes,
-            meshes=meshes,
-            **options,
-        )
-    for key in ("count", "size", "region_lo_m", "region_hi_m"):
-        if key not in p:
-            raise ConfigError(f"particles.{key} is required for source = {source!r}")
-    radii = size_distribution.from_config(p["size"]).sample(int(p["count"]), rng)
-    lo, hi = np.asarray(p["region_lo_m"], float), np.asarray(p["region_hi_m"], float)
-    criteria = packing.SettleCriteria(
-        max_speed_m_per_s=p.get("settle_max_speed_m_per_s", 0.02),
-        max_steps=p.get("settle_max_steps", 400_000),
-    )
-    if source == "random":
-        position = insert_random(radii, lo, hi, rng)
-        return Simulation(
-            position,
-            radii,
-            density,
-            ball_model=scenario.ball_model,
-            wall_model=scenario.wall_model,
-            planes=planes,
-            meshes=meshes,
-            **options,
-        )
-    if source == "expand":
-        if "target_porosity" not in p:
-            raise ConfigError("particles.target_porosity is required for source = 'expand'")
-        options.pop("dt")
-        bed = packing.expand_to_porosity(
-            radii,
-            lo,
-            hi,
-            density,
-            scenario.ball_model,
-            float(p["target_porosity"]),
-            wall_model=scenario.wall_model,
-            rng=rng,
-            criteria=criteria,
-            progress=progress,
-            **{k: v for k, v in options.items() if k != "gravity"},
-        )
-    else:
-        bed = packing.deposit_by_gravity(
-            radii,
-            lo,
-            hi,
-            density,
-            scenario.ball_model,
-            wall_model=scenario.wall_model,
-            rng=rng,
-            criteria=criteria,
-            progress=progress,
-            **options,
-        )
+    position, radius, density, velocity = _initial_particles(scenario, options, progress)
     return Simulation(
-        bed.position,
-        bed.radius,
+        position,
+        radius,
         density,
-        velocity=bed.velocity,
+        velocity=velocity,
         ball_model=scenario.ball_model,
         wall_model=scenario.wall_model,
         planes=planes,
         meshes=meshes,
         **options,
     )
+
+
+def _initial_particles(scenario: Scenario, options: dict, progress: bool):
+    """(position (N, 3), radius (N,), density, velocity (N, 3) or None) from [particles]."""
+    s = scenario.settings
+    p = scenario.particles
+    density = float(p.get("density_kg_per_m3", 2500.0))
+    source = p.get("source", "deposit")
+    if source == "file":
+        path = Path(p["file"])
+        loaded = packing_io.read_packing(path if path.is_absolute() else scenario.source_dir / path)
+        rho = loaded.density if loaded.density is not None else density
+        return loaded.position, loaded.radius, rho, loaded.velocity
+    for key in ("count", "size", "region_lo_m", "region_hi_m"):
+        if key not in p:
+            raise ConfigError(f"particles.{key} is required for source = {source!r}")
+    rng = np.random.default_rng(s.seed)
+    radii = size_distribution.from_config(p["size"]).sample(int(p["count"]), rng)
+    lo, hi = np.asarray(p["region_lo_m"], float), np.asarray(p["region_hi_m"], float)
+    if source == "random":
+        return insert_random(radii, lo, hi, rng), radii, density, None
+    criteria = packing.SettleCriteria(
+        max_speed_m_per_s=p.get("settle_max_speed_m_per_s", 0.02),
+        max_steps=p.get("settle_max_steps", 400_000),
+    )
+    common = dict(
+        wall_model=scenario.wall_model, rng=rng, criteria=criteria, progress=progress,
+        local_damping=s.local_damping, threads=s.threads,
+    )  # fmt: skip
+    if source == "expand":
+        if "target_porosity" not in p:
+            raise ConfigError("particles.target_porosity is required for source = 'expand'")
+        bed = packing.expand_to_porosity(
+            radii, lo, hi, density, scenario.ball_model, float(p["target_porosity"]), **common
+        )
+    else:
+        bed = packing.deposit_by_gravity(
+            radii, lo, hi, density, scenario.ball_model, gravity=options["gravity"],
+            dt=options["dt"], time_step_safety=options["time_step_safety"], **common,
+        )  # fmt: skip
+    return bed.position, bed.radius, density, bed.velocity
