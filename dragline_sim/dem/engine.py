@@ -28,7 +28,7 @@ import numpy as np
 
 from dragline_sim.dem import forces, integrate, neighbours
 from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh, servo_velocity
-from dragline_sim.dem.contact import N_HISTORY, LinearContactModel, new_history
+from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, LinearContactModel, new_history
 from dragline_sim.errors import (
     CheckpointError,
     ConfigError,
@@ -126,11 +126,7 @@ class Simulation:
         self.plane_velocity = np.array([p.velocity for p in self.planes], dtype=float).reshape(
             -1, 3
         )
-        self._body_params = np.array(
-            [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
-        ).reshape(-1, len(self.ball_model.as_array()))
-        self._ball_params = self.ball_model.as_array()
-        self._init_servos()
+        self._init_parameters()
         self._prepare_meshes()
 
         self.dt = float(dt) if dt is not None else time_step_safety * self.critical_time_step()
@@ -153,6 +149,14 @@ class Simulation:
         self._apply_servos()
 
     # --- set-up ---------------------------------------------------------------------------
+    def _init_parameters(self) -> None:
+        """Contact parameter vectors (ball-ball, and one row per boundary) and servo settings."""
+        self._ball_params = self.ball_model.as_array()
+        self._body_params = np.array(
+            [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
+        ).reshape(-1, len(self._ball_params))
+        self._init_servos()
+
     def _init_servos(self) -> None:
         """Servo targets (W,) N (NaN: no servo), gains and speed caps of the planes."""
         self.plane_servo_force = np.array(
@@ -509,8 +513,6 @@ class Simulation:
 
     def contact_count(self) -> int:
         """Number of ball-ball contacts with positive overlap."""
-        from dragline_sim.dem.contact import H_OVERLAP
-
         return int(np.count_nonzero(self.history[:, H_OVERLAP] > 0))
 
     # --- checkpoint -------------------------------------------------------------------------
@@ -617,11 +619,7 @@ class Simulation:
         sim.dt, sim.skin, sim.speed_limit = meta["dt"], meta["skin"], meta["speed_limit"]
         for name in _STATE_ARRAYS:
             setattr(sim, name, np.ascontiguousarray(arrays[name]))
-        sim._ball_params = sim.ball_model.as_array()
-        sim._init_servos()
-        sim._body_params = np.array(
-            [(b.model or sim.wall_model).as_array() for b in [*planes, *meshes]]
-        ).reshape(-1, len(sim._ball_params))
+        sim._init_parameters()
         build_vertices = sim.mesh_vertices_at_build
         sim._prepare_meshes()
         sim.mesh_vertices_at_build = build_vertices

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 
@@ -125,7 +126,5 @@ def critical_time_step(mass, radius, ball_stiffness, wall_stiffness) -> float:
     ball_stiffness, wall_stiffness: (N,) per-particle normal/shear stiffness maxima (N/m). The
     engine multiplies this by a safety factor (default 0.1: about 20 steps per ball-ball contact).
     """
-    import numpy as np
-
     k = np.maximum(ball_stiffness, wall_stiffness)
     return float(np.min(np.sqrt(mass / k))) if len(mass) else math.inf
