@@ -1,0 +1,1 @@
+"""Labelled images for DragNet: annotations, file formats, synthetic scenes, augmentation."""

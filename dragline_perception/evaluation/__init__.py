@@ -1,0 +1,1 @@
+"""Detector evaluation: VOC mAP, confusion matrix with an Undetected column, video protocol."""
