@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dragline_perception.detection.classes import CLASS_NAMES
+from dragline_perception.errors import PerceptionError
 
 __all__ = ["AnnotationError", "ImageAnnotation", "ImageDetections"]
 
 
-class AnnotationError(ValueError):
+class AnnotationError(PerceptionError, ValueError):
     """A box or label that cannot be right (outside the image, inverted, unknown class)."""
 
 
