@@ -20,6 +20,7 @@ __all__ = ["SUBCOMMANDS", "build_parser", "load_subcommand", "main"]
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("dragline_sim.demo", "main", "run the main job on its embedded defaults"),
     "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
+    "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
 }
 
 Subcommand = Callable[[list[str]], int]
