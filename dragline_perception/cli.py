@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("dragline_sim.demo", "main", "run the main job on its embedded defaults"),
     "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
+    "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
 }
 
 Subcommand = Callable[[list[str]], int]
