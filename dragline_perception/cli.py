@@ -22,6 +22,12 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
+    "evaluate": ("dragline_perception.training.evaluate", "main", "score a DragNet model"),
+    "hparams": (
+        "dragline_perception.training.experiment",
+        "main",
+        "the DragNet hyper-parameter experiment (thesis Table 4.4)",
+    ),
 }
 
 Subcommand = Callable[[list[str]], int]

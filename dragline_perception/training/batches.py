@@ -117,18 +117,33 @@ class SyntheticBatches(_AugmentedBatches):
 
 
 class FolderBatches(_AugmentedBatches):
-    """Batches drawn at random from a folder of LabelImg VOC XML files and their images."""
+    """Batches drawn at random from a labelled folder: ``annotations/*.xml`` (LabelImg VOC)
+    with images in ``images/`` (the layout ``dragline synth`` writes), or XML files next to
+    their images."""
 
     def __init__(self, *args, folder: str | Path, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        from dragline_perception.data import voc
+        from dragline_perception.data.voc import read_voc_folder
 
         self.folder = Path(folder)
-        self._voc = voc
-        self.items = voc.read_folder(self.folder)
+        xml_dir = self.folder / "annotations"
+        image_dir = self.folder / "images"
+        if not xml_dir.is_dir():
+            xml_dir = image_dir = self.folder
+        self.items = [(a, image_dir / a.filename) for a in read_voc_folder(xml_dir)]
         if not self.items:
-            raise FileNotFoundError(f"no VOC annotations found in {self.folder}")
+            raise FileNotFoundError(f"no VOC annotations (*.xml) found in {xml_dir}")
 
     def raw_sample(self, step, slot, rng):
         annotation, image_path = self.items[int(rng.integers(len(self.items)))]
-        return self._voc.read_image(image_path), annotation
+        return read_rgb(image_path), annotation
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """An image file as RGB uint8 ``(H, W, 3)``; a clear error when it cannot be read."""
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise FileNotFoundError(f"cannot read image {path}")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)

@@ -1,0 +1,166 @@
+"""``dragline evaluate``: score a DragNet model on a held-out set (thesis 4.5, Figure 4.16).
+
+The held-out set is synthetic scenes whose seeds no training batch uses (stream
+``HELD_OUT_STREAM`` of :func:`batches.scene_seed`), or a LabelImg VOC folder. Reported:
+VOC mAP@0.5; the confusion matrix with its Undetected column, mean per-class accuracy (the
+thesis's 82.6 %), detection rate (91.3 %), mean precision (80.9 %) and recall (91.3 %) at a
+score threshold. Writes ``metrics.json``, ``confusion.png`` and ``class_metrics.png``.
+
+VOC "difficult" objects (less than 40 % visible, or formations covering under 4 % of the
+image: see :mod:`dragline_perception.data.synthetic`) are left out of every figure, as the VOC
+protocol does; ``--count-difficult`` puts them back into the confusion matrix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from dragline_perception.data.annotations import ImageAnnotation
+
+__all__ = ["THESIS_FIGURES", "evaluate_detector", "held_out_scenes", "main"]
+
+#: Model 2 of the thesis on its 288 real test cases (4.5, Figure 4.16).
+THESIS_FIGURES = {
+    "mean_class_accuracy": 0.826,
+    "detection_rate": 0.913,
+    "mean_precision": 0.809,
+    "mean_recall": 0.913,
+}
+
+
+def held_out_scenes(
+    count: int, seed: int = 0, size: int = 300
+) -> list[tuple[np.ndarray, ImageAnnotation]]:
+    """``count`` synthetic scenes no training step sees."""
+    from dragline_perception.data.synthetic import generate_scene
+    from dragline_perception.training.batches import HELD_OUT_STREAM, scene_seed
+
+    return [generate_scene(scene_seed(seed, HELD_OUT_STREAM, i), size, size) for i in range(count)]
+
+
+def voc_folder_samples(folder: str | Path) -> list[tuple[np.ndarray, ImageAnnotation]]:
+    from dragline_perception.data.voc import read_voc_folder
+    from dragline_perception.training.batches import read_rgb
+
+    folder = Path(folder)
+    xml_dir, image_dir = folder / "annotations", folder / "images"
+    if not xml_dir.is_dir():
+        xml_dir = image_dir = folder
+    return [(read_rgb(image_dir / a.filename), a) for a in read_voc_folder(xml_dir)]
+
+
+def evaluate_detector(
+    detector,
+    samples: Sequence[tuple[np.ndarray, ImageAnnotation]],
+    out_dir: str | Path | None = None,
+    score_threshold: float = 0.5,
+    iou_threshold: float = 0.5,
+    count_difficult: bool = False,
+    batch_size: int = 8,
+    progress: bool = True,
+) -> dict:
+    """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``."""
+    from tqdm import tqdm
+
+    from dragline_perception.evaluation.metrics import confusion_matrix, voc_map
+    from dragline_perception.evaluation.report import plot_class_metrics, plot_confusion_matrix
+
+    truth = [annotation for _, annotation in samples]
+    detections = []
+    started = time.perf_counter()
+    for first in tqdm(
+        range(0, len(samples), batch_size), desc="evaluate", unit="batch", disable=not progress
+    ):
+        images = [image for image, _ in samples[first : first + batch_size]]
+        detections.extend(detector.detect(images))
+    seconds = time.perf_counter() - started
+    names = tuple(detector.class_names)
+    mean_ap = voc_map(truth, detections, iou_threshold, class_names=names)
+    confusion = confusion_matrix(
+        truth, detections, iou_threshold, score_threshold, count_difficult, class_names=names
+    )
+    figures = {
+        "map50": mean_ap.mean_ap,
+        "detection_rate": confusion.detection_rate,
+        "mean_class_accuracy": confusion.mean_class_accuracy,
+        "accuracy": confusion.accuracy,
+        "precision": confusion.mean_precision,
+        "recall": confusion.mean_recall,
+        "images": len(samples),
+        "objects": confusion.num_objects,
+        "undetected": confusion.num_undetected,
+        "score_threshold": score_threshold,
+        "iou_threshold": iou_threshold,
+        "count_difficult": count_difficult,
+        "seconds": round(seconds, 2),
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        report = {
+            "figures": figures,
+            "thesis_model_2": THESIS_FIGURES,
+            "map": mean_ap.as_dict(),
+            "confusion": confusion.as_dict(),
+        }
+        (out / "metrics.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        plot_confusion_matrix(confusion, out / "confusion.png")
+        plot_class_metrics(out / "class_metrics.png", mean_ap, confusion)
+    return figures
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dragline evaluate",
+        description=(
+            "Score a DragNet model on held-out synthetic scenes (or a VOC folder): mAP@0.5, "
+            "confusion matrix with Undetected column, detection rate, precision, recall. "
+            "Prints one JSON line; with --out writes metrics.json and two plots."
+        ),
+    )
+    parser.add_argument("--model", help="checkpoint (default: the bundled model)")
+    parser.add_argument("--count", type=int, default=300, help="held-out scenes (300)")
+    parser.add_argument("--seed", type=int, default=0, help="held-out stream seed (0)")
+    parser.add_argument("--size", type=int, default=300, help="scene size in pixels (300)")
+    parser.add_argument("--voc-folder", help="evaluate on this LabelImg VOC folder instead")
+    parser.add_argument("--score-threshold", type=float, default=0.5, help="default 0.5")
+    parser.add_argument("--count-difficult", action="store_true", help="keep difficult objects")
+    parser.add_argument("--backend", default="eager", choices=("eager", "torchscript", "opencv"))
+    parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("--out", help="folder for metrics.json, confusion.png, class_metrics.png")
+    parser.add_argument("--no-progress", action="store_true")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from dragline_perception.detection.detector import Detector
+    from dragline_perception.errors import PerceptionError
+
+    try:
+        detector = Detector.from_file(args.model, args.backend, args.device)
+        samples = (
+            voc_folder_samples(args.voc_folder)
+            if args.voc_folder
+            else held_out_scenes(args.count, args.seed, args.size)
+        )
+        figures = evaluate_detector(
+            detector,
+            samples,
+            args.out,
+            score_threshold=args.score_threshold,
+            count_difficult=args.count_difficult,
+            progress=not args.no_progress,
+        )
+    except (PerceptionError, FileNotFoundError, NotADirectoryError) as err:
+        print(f"dragline evaluate: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(figures))
+    return 0
