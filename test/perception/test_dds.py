@@ -1,7 +1,9 @@
-"""Real DDS traffic through the pip ROS 2 runtime, and the detector node's diagnostics.
+"""Real DDS traffic through the pip ROS 2 runtime, and the detector node's input diagnostics.
 
 Each test gets its own rclpy context on a DDS domain chosen from the pid (see conftest), with
-discovery limited to localhost. Every wait is bounded.
+discovery limited to localhost. Every wait is bounded. The node's detection pipeline is tested
+in ``test/perception/node/``; here it stays configured but inactive (no model), which still
+counts and reports the camera input.
 """
 
 import os
@@ -136,6 +138,7 @@ def _values(status: DiagnosticStatus) -> dict[str, str]:
 
 def test_detector_reports_left_frames_and_silent_right_camera(context, executor):
     detector = DetectorNode(context=context)
+    detector.trigger_configure()  # inactive: input is counted, no model is loaded
     camera = rclpy.create_node("left_camera_stub", context=context)
     executor.add_node(detector)
     executor.add_node(camera)
@@ -156,7 +159,8 @@ def test_detector_reports_left_frames_and_silent_right_camera(context, executor)
             and status["right"].level == DiagnosticStatus.WARN
         )
 
-    # The right camera turns WARN after 2 s of silence; diagnostics come once a second.
+    # The right camera turns WARN after 1 s of silence (camera_timeout_s); diagnostics come
+    # once a second.
     assert spin_until(executor, left_ok_and_right_warned), [
         [(s.name, s.level, s.message) for s in r.status] for r in reports
     ]
@@ -168,10 +172,12 @@ def test_detector_reports_left_frames_and_silent_right_camera(context, executor)
     assert float(left_values["rate_hz"]) > 0.0
     assert right_values["frames"] == "0"
     assert float(right_values["rate_hz"]) == 0.0
-    assert float(right_values["silent_s"]) >= 2.0  # WARN means > 2 s; the value is rounded
+    assert float(right_values["silent_s"]) >= 1.0  # WARN means > 1 s; the value is rounded
     assert "no image yet" in status["right"].message
+    assert status["pipeline"].level == DiagnosticStatus.WARN  # inactive
+    assert _values(status["pipeline"])["lifecycle"] == "inactive"
     # Once a second: the first reports follow node start by about 1 s each.
-    assert 2 <= len(reports) <= 6
+    assert 1 <= len(reports) <= 6
 
 
 def test_detector_topics_and_reliability_are_parameters(context):
@@ -183,6 +189,7 @@ def test_detector_topics_and_reliability_are_parameters(context):
             Parameter("image_reliability", value="reliable"),
         ],
     )
+    detector.trigger_configure()
     assert detector.get_name() == "detector"
     assert detector.cameras["left"].topic == "/cam0/image"
     assert detector.cameras["right"].topic == "/cam1/image"
@@ -237,5 +244,10 @@ def test_detector_main_spins_until_sigint(context, executor, ros_env):
         stderr = _stop(node)
     assert got and reports, f"no /diagnostics from the node; stderr:\n{stderr}"
     assert reports[0].status[0].hardware_id == "/main_test/left"
+    # main() configured and tried to activate: active with the bundled model, or (while
+    # there is none) inactive with an ERROR that says the model file is missing.
+    pipeline = _status_by_camera(reports[0])["pipeline"]
+    if _values(pipeline)["lifecycle"] != "active":
+        assert pipeline.level == DiagnosticStatus.ERROR and "model" in pipeline.message
     assert node.returncode == 0, stderr
     assert "Traceback" not in stderr
