@@ -14,6 +14,7 @@ protocol does; ``--count-difficult`` puts them back into the confusion matrix.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -116,6 +117,59 @@ def evaluate_detector(
     return figures
 
 
+def video_protocol(
+    detector,
+    cycles: int = 5,
+    video_fps: float = 1.0,
+    sample_rate_hz: float = 0.2,
+    class_name: str | None = "Dragline Bucket",
+    score_threshold: float = 0.5,
+    progress: bool = True,
+) -> dict:
+    """Thesis 4.6.2 on synthetic dragline cycles: detection rate per operating phase.
+
+    ``cycles`` loading cycles (seeds 0..cycles-1 of :mod:`data.stereo_scenes`, left camera,
+    640x480) are rendered as videos at ``video_fps``, placed end to end in time, and frames
+    are sampled from them at ``sample_rate_hz`` (0.2 fps, as the thesis did); in each sampled
+    frame every visible object of ``class_name`` (all equipment and people when None) counts.
+    """
+    from tqdm import tqdm
+
+    from dragline_perception.data.annotations import ImageAnnotation
+    from dragline_perception.data.stereo_scenes import CycleConfig, cycle_frames
+    from dragline_perception.evaluation.video import VideoFrame, detection_rate_by_phase
+
+    base = CycleConfig()
+    cycle = dataclasses.replace(
+        base, frames=int(round(base.duration_s * video_fps)), frame_rate_hz=video_fps
+    )
+    frames = []
+    bar = tqdm(total=cycles * cycle.frames, desc="video", unit="frame", disable=not progress)
+    for seed in range(cycles):
+        for frame in cycle_frames(cycle=cycle, seed=seed):
+            boxes, labels = [], []
+            for obj in frame.objects:
+                if obj.left is not None and obj.left.visible:
+                    boxes.append(obj.left.visible_box)
+                    labels.append(obj.class_id)
+            height, width = frame.left_image.shape[:2]
+            truth = ImageAnnotation(f"cycle{seed}-{frame.index}", width, height, boxes, labels)
+            detections = detector.detect([frame.left_image])[0]
+            frames.append(
+                VideoFrame(seed * cycle.duration_s + frame.time_s, frame.phase, truth, detections)
+            )
+            bar.update()
+    bar.close()
+    result = detection_rate_by_phase(
+        frames,
+        sample_rate_hz=sample_rate_hz,
+        class_name=class_name,
+        score_threshold=score_threshold,
+        class_names=tuple(detector.class_names),
+    )
+    return result.as_dict()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dragline evaluate",
@@ -135,6 +189,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--backend", default="eager", choices=("eager", "torchscript", "opencv"))
     parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     parser.add_argument("--out", help="folder for metrics.json, confusion.png, class_metrics.png")
+    parser.add_argument(
+        "--video",
+        action="store_true",
+        help="also run the 0.2 fps video protocol of thesis 4.6.2 (bucket detection rate per "
+        "operating phase) on synthetic dragline cycles",
+    )
+    parser.add_argument("--cycles", type=int, default=5, help="video cycles (5)")
     parser.add_argument("--no-progress", action="store_true")
     return parser
 
@@ -159,6 +220,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             count_difficult=args.count_difficult,
             progress=not args.no_progress,
         )
+        if args.video:
+            video = video_protocol(
+                detector, args.cycles, score_threshold=args.score_threshold,
+                progress=not args.no_progress,
+            )
+            figures["video"] = video
+            if args.out:
+                (Path(args.out) / "video.json").write_text(json.dumps(video, indent=2) + "\n")
     except (PerceptionError, FileNotFoundError, NotADirectoryError) as err:
         print(f"dragline evaluate: {err}", file=sys.stderr)
         return 1
