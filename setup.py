@@ -24,6 +24,17 @@ setup(
         (f"{SHARE}/msg", sorted(glob("msg/*.msg"))),
         (f"{SHARE}/scenarios", sorted(glob("scenarios/*.toml"))),
     ],
+    # The bundled model, its card and the stereo sample bag live inside the Python package so
+    # that the node finds them next to its code in an editable or a colcon install alike.
+    package_data={
+        PACKAGE: [
+            "models/dragnet.pt",
+            "models/MODEL_CARD.md",
+            "models/model_card.json",
+            "models/dragnet_bundled.toml",
+            "sample_data/stereo_cycle/*",
+        ]
+    },
     install_requires=["setuptools"],
     zip_safe=False,
     entry_points={

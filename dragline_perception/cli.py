@@ -18,11 +18,15 @@ __all__ = ["SUBCOMMANDS", "build_parser", "load_subcommand", "main"]
 
 #: name -> (module path, function name, one-line help). Kept in the order ``--help`` lists them.
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
-    "demo": ("dragline_sim.demo", "main", "run the main job on its embedded defaults"),
+    "demo": ("dragline_perception.demo", "main", "run the main job on its embedded defaults"),
     "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
+    "sample-bag": ("dragline_perception.bags.sample", "main", "write a stereo sample bag"),
+    "replay": ("dragline_perception.bags.replay", "main", "run a stereo bag through the pipeline"),
+    "ranging-accuracy": ("dragline_perception.bags.accuracy", "main", "ranging accuracy on a bag"),
     "evaluate": ("dragline_perception.training.evaluate", "main", "score a DragNet model"),
+    "play": ("dragline_perception.node.bag_player", "main", "publish a rosbag2 over DDS"),
     "hparams": (
         "dragline_perception.training.experiment",
         "main",

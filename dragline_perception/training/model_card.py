@@ -83,7 +83,8 @@ def write_model_card(
         f"decay {train['rms_decay']}, epsilon {train['rms_epsilon']}, "
         f"L2 {train['weight_decay']}.",
         f"- Loss (eq. 4.23 per positive anchor) {training['first_logged_loss']:.2f} at the first "
-        f"log, {training['last_logged_loss']:.2f} at the last (`training_run/loss.png`).",
+        f"log, {training['last_logged_loss']:.2f} at the last (single batches; the curve is "
+        "`training_run/loss.png`).",
         "- Batch-norm statistics re-estimated on fresh scenes before saving.",
         "- Resume: `dragline train --config dragline_perception/models/dragnet_bundled.toml "
         "--run-dir dragline_perception/models/training_run --steps N`.",
@@ -105,8 +106,24 @@ def write_model_card(
         f"{pct(THESIS_FIGURES['mean_precision'])} |",
         f"| mean recall | {pct(metrics['recall'])} | {pct(THESIS_FIGURES['mean_recall'])} |",
         "",
+        f"The thesis's safety threshold is a detection rate of at least 99 % (Table 4.5): "
+        f"{'met' if metrics['detection_rate'] >= 0.99 else 'not met'} on this set "
+        f"({pct(metrics['detection_rate'])}). Training resumes from its checkpoint (below).",
+        "",
+        *(
+            [
+                f"Video protocol of 4.6.2 (0.2 fps, synthetic dragline cycles, bucket): "
+                f"{pct(metrics['video_bucket_detection_rate'])} of "
+                f"{metrics['video_sampled_frames']} sampled frames; per phase in "
+                "`docs/dragnet_eval/video.json`.",
+                "",
+            ]
+            if "video_bucket_detection_rate" in metrics
+            else []
+        ),
         "Reproduce: `dragline evaluate --count "
-        f"{metrics['images']} --out <folder>` (plots: `confusion.png`, `class_metrics.png`).",
+        f"{metrics['images']} --video --out <folder>` (plots: `confusion.png`, "
+        "`class_metrics.png`; this run's are in `docs/dragnet_eval/`).",
         "",
         "## What it can and cannot do",
         "",
