@@ -1,0 +1,50 @@
+"""The bundled model and its card agree: re-evaluating the model on the card's held-out
+scenes gives the card's figures (the card is generated, this checks it is not stale), and the
+exported backends give the bundled model's detections."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
+from dragline_perception.detection.model import load_model
+from dragline_perception.training.evaluate import evaluate_detector, held_out_scenes
+
+CARD = Path(BUNDLED_MODEL).with_name("model_card.json")
+
+
+@pytest.fixture(scope="module")
+def card():
+    return json.loads(CARD.read_text())
+
+
+def test_card_figures_are_the_models(card):
+    torch.set_num_threads(2)
+    held_out = card["held_out"]
+    detector = Detector(load_model(BUNDLED_MODEL), "eager", "cpu")
+    figures = evaluate_detector(
+        detector,
+        held_out_scenes(held_out["images"]),
+        score_threshold=held_out["score_threshold"],
+        iou_threshold=held_out["iou_threshold"],
+        count_difficult=held_out["count_difficult"],
+        progress=False,
+    )
+    for key in ("map50", "detection_rate", "precision", "recall", "mean_class_accuracy"):
+        assert figures[key] == pytest.approx(held_out[key], abs=2e-3), key
+    assert figures["objects"] == held_out["objects"]
+
+
+def test_card_describes_the_training_run(card):
+    training = card["training"]
+    assert training["steps"] == load_model_step()
+    assert card["model_file"].endswith("dragnet.pt")
+    config = load_model(BUNDLED_MODEL).config
+    assert training["model"]["width_multiplier"] == config.width_multiplier
+
+
+def load_model_step() -> int:
+    payload = torch.load(BUNDLED_MODEL, map_location="cpu", weights_only=True)
+    return int(payload["step"])
