@@ -298,24 +298,19 @@ class DetectorNode(LifecycleNode):
     def _subscribe(self, v: dict[str, Any], topics: dict[str, str], image_type: type) -> None:
         qos = self._image_qos or image_qos_profile(v["image_reliability"], v["image_queue_depth"])
         inputs = self._inputs
+        subscriptions = []
+        # Tilt and CameraInfo subscriptions first: an executor takes ready messages in the
+        # order their subscriptions were created, so a tilt reading that arrives with its image
+        # is stored before the image completes a pair and looks the reading up.
         for side in SIDES:
-            events = SubscriptionEventCallbacks(incompatible_qos=self._qos_event(topics[side]))
-
-            def on_image(msg: Any, side: str = side) -> None:
-                active = self.pipeline is not None
-                inputs.on_image(side, msg, self._steady.now().nanoseconds, active)
-
-            subscriptions = [
-                self.create_subscription(
-                    image_type, topics[side], on_image, qos, event_callbacks=events
-                ),
+            subscriptions.append(
                 self.create_subscription(
                     TILT_TYPES[v["tilt_type"]],
                     v[f"{side}_tilt_topic"],
                     lambda msg, side=side: inputs.on_tilt(side, msg),
                     _SENSOR_QOS,
-                ),
-            ]
+                )
+            )
             if v["use_camera_info"]:
                 subscriptions.append(
                     self.create_subscription(
@@ -325,7 +320,19 @@ class DetectorNode(LifecycleNode):
                         _SENSOR_QOS,
                     )
                 )
-            self._own_subscriptions += subscriptions
+        for side in SIDES:
+            events = SubscriptionEventCallbacks(incompatible_qos=self._qos_event(topics[side]))
+
+            def on_image(msg: Any, side: str = side) -> None:
+                active = self.pipeline is not None
+                inputs.on_image(side, msg, self._steady.now().nanoseconds, active)
+
+            subscriptions.append(
+                self.create_subscription(
+                    image_type, topics[side], on_image, qos, event_callbacks=events
+                )
+            )
+        self._own_subscriptions += subscriptions
 
     def _destroy_entities(self) -> None:
         for publisher in self._outputs.all():

@@ -170,9 +170,9 @@ def _tilted(matched: dict) -> bool:
 def test_node_and_replay_say_the_same(published, replayed):
     # Detections do not depend on the tilts: every published array is compared. A matched
     # array is compared when the node had both tilt readings for the pair: tilt and image
-    # topics are not ordered with each other over DDS, and a pair whose tilt reading had not
-    # yet arrived falls back to the tilt parameters (NaN here) where replay, reading the bag
-    # in log-time order, always has it (README, node section).
+    # topics are not ordered with each other over DDS, so a reading can still come late (then
+    # the node falls back to the tilt parameters, NaN here); replay reads the bag in log-time
+    # order and always has it. The test below bounds how often that happens.
     compared = 0
     for key in ("left", "right"):
         for record in published[key]:
@@ -187,12 +187,8 @@ def test_node_and_replay_say_the_same(published, replayed):
         assert same(as_stored(record), expected), diff(as_stored(record), expected)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect (issue 7 note): fed the sample bag over DDS, the node finds no fresh "
-    "tilt reading for most pairs (18 of 67 had both on 2026-12-13) and falls back to the "
-    "tilt parameters; replay always has them",
-)
-def test_node_has_both_tilts_for_most_pairs(published):
+def test_node_has_both_tilts_for_nearly_every_pair(published):
+    # Tilt subscriptions are created before the image subscriptions, so a reading that comes
+    # with its image is stored first (before that, 18 of 67 pairs had both: 2026-12-13).
     tilted = [m for m in published["matched"] if _tilted(m)]
-    assert len(tilted) >= 0.9 * len(published["matched"])
+    assert len(tilted) >= 0.9 * len(published["matched"]), (len(tilted), len(published["matched"]))
