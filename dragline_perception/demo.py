@@ -22,17 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dragline_perception.evaluation.box_ops import pairwise_iou
+
 __all__ = ["SAMPLE_BAG", "main", "stereo_demo"]
 
 SAMPLE_BAG = Path(__file__).resolve().parent / "sample_data" / "stereo_cycle"
-
-
-def _iou(a, b) -> float:
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
 
 
 def true_range(truth_frame: dict, obj: dict, width: int, height: int) -> float | None:
@@ -44,7 +38,7 @@ def true_range(truth_frame: dict, obj: dict, width: int, height: int) -> float |
         view = candidate.get("left")
         if view is None or candidate["class_id"] != obj["class_id"]:
             continue
-        overlap = _iou(box, view["visible_box"])
+        overlap = pairwise_iou(np.array([box]), np.array([view["visible_box"]]))[0, 0]
         if overlap >= best_iou:
             best, best_iou = candidate["range_m"], overlap
     return best

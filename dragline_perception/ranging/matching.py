@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from dragline_perception.evaluation.box_ops import pairwise_iou
 from dragline_perception.ranging.camera import (
     PIXEL_CENTRE_OFFSET,
     PinholeIntrinsics,
@@ -104,24 +105,12 @@ def _as_labels(labels: np.ndarray | Sequence[int], count: int, name: str) -> np.
     return array
 
 
-def _pairwise_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU of every box of ``a (N, 4)`` with every box of ``b (M, 4)``; 0 where the union is 0."""
-    width = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
-    height = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
-    intersection = np.clip(width, 0.0, None) * np.clip(height, 0.0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - intersection
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(union > 0.0, intersection / union, 0.0)
-
-
 def iou_matrix(
     left_boxes: np.ndarray | Sequence[Sequence[float]],
     right_boxes: np.ndarray | Sequence[Sequence[float]],
 ) -> np.ndarray:
     """Jaccard index (eq. 4.19) of every left box with every right box, ``(N, M)`` in [0, 1]."""
-    return _pairwise_iou(_as_boxes(left_boxes, "left_boxes"), _as_boxes(right_boxes, "right_boxes"))
+    return pairwise_iou(_as_boxes(left_boxes, "left_boxes"), _as_boxes(right_boxes, "right_boxes"))
 
 
 def _check_threshold(iou_threshold: float) -> None:
@@ -160,7 +149,7 @@ def match_by_iou(
         _as_labels(left_labels, len(left), "left_labels")[:, None]
         == _as_labels(right_labels, len(right), "right_labels")[None, :]
     )
-    iou = _pairwise_iou(left, right)
+    iou = pairwise_iou(left, right)
     pairs = _assign(iou, same_class & (iou >= iou_threshold))
     return [Match(i, j, float(iou[i, j])) for i, j in pairs]
 
@@ -350,7 +339,7 @@ def match_epipolar(
             mean_height = 0.5 * ((y1 - y0) + (moved[3] - moved[1]))
             if abs(0.5 * (moved[1] + moved[3]) - v1) > max_vertical_offset * mean_height:
                 continue
-            scores[i, j] = _pairwise_iou(left_px[i : i + 1], moved[None, :])[0, 0]
+            scores[i, j] = pairwise_iou(left_px[i : i + 1], moved[None, :])[0, 0]
             disparities[i, j] = u_star - u1
     pairs = _assign(scores, same_class & (scores >= iou_threshold))
     return [Match(i, j, float(scores[i, j]), float(disparities[i, j])) for i, j in pairs]

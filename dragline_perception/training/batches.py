@@ -123,20 +123,25 @@ class FolderBatches(_AugmentedBatches):
 
     def __init__(self, *args, folder: str | Path, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        from dragline_perception.data.voc import read_voc_folder
-
         self.folder = Path(folder)
-        xml_dir = self.folder / "annotations"
-        image_dir = self.folder / "images"
-        if not xml_dir.is_dir():
-            xml_dir = image_dir = self.folder
-        self.items = [(a, image_dir / a.filename) for a in read_voc_folder(xml_dir)]
+        self.items = voc_folder_items(self.folder)
         if not self.items:
-            raise FileNotFoundError(f"no VOC annotations (*.xml) found in {xml_dir}")
+            raise FileNotFoundError(f"no VOC annotations (*.xml) found in {self.folder}")
 
     def raw_sample(self, step, slot, rng):
         annotation, image_path = self.items[int(rng.integers(len(self.items)))]
         return read_rgb(image_path), annotation
+
+
+def voc_folder_items(folder: Path) -> list[tuple[ImageAnnotation, Path]]:
+    """``(annotation, image path)`` of a labelled folder: ``annotations/*.xml`` with images in
+    ``images/`` (what ``dragline synth`` writes), or XML files next to their images."""
+    from dragline_perception.data.voc import read_voc_folder
+
+    xml_dir, image_dir = folder / "annotations", folder / "images"
+    if not xml_dir.is_dir():
+        xml_dir = image_dir = folder
+    return [(a, image_dir / a.filename) for a in read_voc_folder(xml_dir)]
 
 
 def read_rgb(path: Path) -> np.ndarray:

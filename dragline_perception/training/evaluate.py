@@ -47,14 +47,9 @@ def held_out_scenes(
 
 
 def voc_folder_samples(folder: str | Path) -> list[tuple[np.ndarray, ImageAnnotation]]:
-    from dragline_perception.data.voc import read_voc_folder
-    from dragline_perception.training.batches import read_rgb
+    from dragline_perception.training.batches import read_rgb, voc_folder_items
 
-    folder = Path(folder)
-    xml_dir, image_dir = folder / "annotations", folder / "images"
-    if not xml_dir.is_dir():
-        xml_dir = image_dir = folder
-    return [(read_rgb(image_dir / a.filename), a) for a in read_voc_folder(xml_dir)]
+    return [(read_rgb(path), a) for a, path in voc_folder_items(Path(folder))]
 
 
 def evaluate_detector(
