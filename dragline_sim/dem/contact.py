@@ -235,9 +235,10 @@ def linear_contact_force(
     body 2; (vx, vy, vz): velocity of body 2 relative to body 1 at the contact point (m/s);
     radius_2 / mass_2 = inf for a facet; dt: time step (s).
 
-    Returns (fx, fy, fz, strain_energy, slip_work, dashpot_work): the total contact force on body
-    1 (N), the spring energy now stored in the contact (J, eq. 3.15) and this step's increments of
-    slip (3.16-3.17) and dashpot (3.18) work (J, >= 0).
+    Returns (fx, fy, fz, slip_work, dashpot_work): the total contact force on body 1 (N) and
+    this step's increments of slip (3.16-3.17) and dashpot (3.18) work (J, >= 0). The spring
+    energy stored in the contact (eq. 3.15) follows from the history row alone and is computed
+    when asked (:func:`spring_energy`), not every step.
 
     Two points of bookkeeping go beyond the thesis's equations, so that the energy balance
     closes: dashpot work is integrated with the trapezoidal rule over the step (the mean of the
@@ -259,7 +260,7 @@ def linear_contact_force(
         for f in range(H_DASHPOT, H_DASHPOT + 3):
             history[row, f] = 0.0
         history[row, H_NORMAL_FORCE] = 0.0
-        return 0.0, 0.0, 0.0, 0.0, released, 0.0
+        return 0.0, 0.0, 0.0, released, 0.0
 
     kn, ks = contact_stiffness(params, radius_1, radius_2)
     mc = contact_mass(mass_1, mass_2)
@@ -368,7 +369,25 @@ def linear_contact_force(
     fx = -fn_linear * nx + sx + dx
     fy = -fn_linear * ny + sy + dy
     fz = -fn_linear * nz + sz + dz
-    strain = 0.5 * fn_linear * fn_linear / kn
+    return fx, fy, fz, slip_work, dashpot_work
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def spring_energy(
+    params: np.ndarray, history: np.ndarray, row: int, radius_1: float, radius_2: float
+) -> float:
+    """Energy (J) stored in the springs of contact ``row`` after its last force evaluation
+    (eq. 3.15): F_n^l^2 / 2 k_n + |F_s^l|^2 / 2 k_s; 0 for a pair not in contact."""
+    overlap = history[row, H_OVERLAP]
+    if not overlap > 0.0:  # apart, or never evaluated (NaN)
+        return 0.0
+    kn, ks = contact_stiffness(params, radius_1, radius_2)
+    if params[P_INCREMENTAL_NORMAL] != 0.0:
+        fn_linear = history[row, H_NORMAL_FORCE]
+    else:
+        fn_linear = kn * overlap
+    energy = 0.5 * fn_linear * fn_linear / kn
     if ks > 0.0:
-        strain += 0.5 * (sx * sx + sy * sy + sz * sz) / ks
-    return fx, fy, fz, strain, slip_work, dashpot_work
+        sx, sy, sz = history[row, H_SHEAR], history[row, H_SHEAR + 1], history[row, H_SHEAR + 2]
+        energy += 0.5 * (sx * sx + sy * sy + sz * sz) / ks
+    return energy

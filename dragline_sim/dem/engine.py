@@ -44,7 +44,7 @@ _STATE_ARRAYS = (
     "row_start", "pair_j", "col_start", "col_pair", "history", "position_at_build",
     "mesh_vertices_at_build", "cand_start", "cand_tri", "near_boundary",
     "slot_key", "slot_history", "slot_normal", "slot_body", "slot_force", "slot_point",
-    "strain_energy", "slip_work", "dashpot_work", "boundary_work",
+    "slip_work", "dashpot_work", "boundary_work",
     "plane_point", "plane_normal", "plane_velocity", "plane_point_at_build",
 )  # fmt: skip
 
@@ -116,7 +116,6 @@ class Simulation:
         self.spin = _field(spin, n, "spin")
         self.force = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
-        self.strain_energy = np.zeros(n)
         self.slip_work = np.zeros(n)
         self.dashpot_work = np.zeros(n)
         self.boundary_work = np.zeros(n)
@@ -288,7 +287,7 @@ class Simulation:
         forces.pair_forces(
             self.position, self.velocity, self.spin, self.radius, self.mass, self.row_start,
             self.pair_j, self._pair_slot, self.history, self._ball_params, dt, self._pair_force,
-            self._pair_torque_j, self.force, self.torque, self.strain_energy, self.slip_work,
+            self._pair_torque_j, self.force, self.torque, self.slip_work,
             self.dashpot_work,
         )  # fmt: skip
         if len(self.plane_point) or len(self._faces):
@@ -325,7 +324,6 @@ class Simulation:
                 self.slot_point,
                 self.force,
                 self.torque,
-                self.strain_energy,
                 self.slip_work,
                 self.dashpot_work,
                 self.boundary_work,
@@ -461,6 +459,14 @@ class Simulation:
         return float(np.sqrt((self.velocity**2).sum(axis=1).max())) if len(self.radius) else 0.0
 
     # --- observables ------------------------------------------------------------------------
+    def strain_energy(self) -> np.ndarray:
+        """Energy (J) stored in each particle's contact springs (N,), eq. 3.15: its ball-ball
+        pairs as first body, and its boundary contacts."""
+        return forces.contact_strain_energy(
+            self.radius, self.row_start, self.pair_j, self.history, self._ball_params,
+            self.slot_body, self.slot_history, self._body_params,
+        )  # fmt: skip
+
     def energies(self) -> dict[str, float]:
         """Energy terms (J). ``balance`` = kinetic + rotational + potential + strain + slip work
         + dashpot work - boundary work: constant up to integration error (eq. 3.15-3.18)."""
@@ -471,7 +477,7 @@ class Simulation:
             "kinetic": kinetic,
             "rotational": rotational,
             "potential": potential,
-            "strain": float(self.strain_energy.sum()),
+            "strain": float(self.strain_energy().sum()),
             "slip_work": float(self.slip_work.sum()),
             "dashpot_work": float(self.dashpot_work.sum()),
             "boundary_work": float(self.boundary_work.sum()),

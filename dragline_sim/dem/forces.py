@@ -2,8 +2,9 @@
 
 Both loops are race-free: the pair loop writes one force slot per pair (gathered per particle
 afterwards), the facet loop runs per particle over its own contact slots. Energies are kept per
-particle (instantaneous strain energy; cumulative slip, dashpot and boundary work) and summed by
-the engine when asked.
+particle (cumulative slip, dashpot and boundary work) and summed by the engine when asked; the
+strain energy stored in the springs follows from the contact histories
+(:func:`contact_strain_energy`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,13 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, linear_contact_force, params_tuple
+from dragline_sim.dem.contact import (
+    H_OVERLAP,
+    N_HISTORY,
+    linear_contact_force,
+    params_tuple,
+    spring_energy,
+)
 from dragline_sim.dem.geometry import FEATURE_EDGE_AB, FEATURE_FACE, closest_point_on_triangle
 
 # Error bits set by the compiled loops and decoded by the engine.
@@ -45,7 +52,6 @@ def pair_forces(
     pair_torque_j,
     force,
     torque,
-    strain_energy,
     slip_work,
     dashpot_work,
 ):
@@ -54,14 +60,13 @@ def pair_forces(
     Sets force/torque (N, 3) of each particle i to the sum over its own row; stores what body j
     of each pair receives in pair_force (P, 3) (the force on i: j gets minus it) and
     pair_torque_j (P, 3) at row ``pair_slot[p]``, the pair's place in j's column list, so that
-    :func:`gather_pair_forces` reads each particle's share contiguously. Sets strain_energy
-    (N,) (J, row sums) and adds to slip_work/dashpot_work (N,).
+    :func:`gather_pair_forces` reads each particle's share contiguously. Adds to
+    slip_work/dashpot_work (N,) (J).
     """
     n = position.shape[0]
     constants = params_tuple(params)
     for i in prange(n):
         ri = radius[i]
-        e_strain = 0.0
         e_slip = 0.0
         e_dashpot = 0.0
         fix, fiy, fiz = 0.0, 0.0, 0.0
@@ -84,7 +89,7 @@ def pair_forces(
             dist = math.sqrt(d2)
             overlap = reach - dist
             if overlap <= 0.0:
-                _, _, _, _, released, _ = linear_contact_force(
+                _, _, _, released, _ = linear_contact_force(
                     overlap,
                     1.0,
                     0.0,
@@ -131,7 +136,7 @@ def pair_forces(
                 - lj * (wj0 * ny - wj1 * nx)
                 - li * (wi0 * ny - wi1 * nx)
             )
-            fx, fy, fz, strain, slip, dashpot = linear_contact_force(
+            fx, fy, fz, slip, dashpot = linear_contact_force(
                 overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], constants, history, p, dt
             )
             c = pair_slot[p]
@@ -151,7 +156,6 @@ def pair_forces(
             pair_torque_j[c, 0] = lj * cx
             pair_torque_j[c, 1] = lj * cy
             pair_torque_j[c, 2] = lj * cz
-            e_strain += strain
             e_slip += slip
             e_dashpot += dashpot
         force[i, 0] = fix
@@ -160,7 +164,6 @@ def pair_forces(
         torque[i, 0] = tix
         torque[i, 1] = tiy
         torque[i, 2] = tiz
-        strain_energy[i] = e_strain
         slip_work[i] += e_slip
         dashpot_work[i] += e_dashpot
 
@@ -212,7 +215,6 @@ def facet_forces(
     slot_point,
     force,
     torque,
-    strain_energy,
     slip_work,
     dashpot_work,
     boundary_work,
@@ -228,8 +230,8 @@ def facet_forces(
     plane or have mesh candidates; the others are skipped.
     Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), normal (N, S, 3),
     body (N, S), force on the body (N, S, 3) and contact point (N, S, 3) for body resultants.
-    Adds the facet forces/torques to force/torque (N, 3), strain energy to strain_energy (N,), and
-    accumulates slip, dashpot and boundary work (N,) (J). ``threads``: an upper bound of Numba
+    Adds the facet forces/torques to force/torque (N, 3), and accumulates slip, dashpot and
+    boundary work (N,) (J). ``threads``: an upper bound of Numba
     thread ids (``numba.config.NUMBA_NUM_THREADS``), for per-thread scratch rows. Returns an
     ERROR_* bitmask. In the same pass, it completes the ball-ball forces of
     :func:`pair_forces` (col_start, pair_force, pair_torque_j: as in
@@ -429,7 +431,6 @@ def facet_forces(
                 old_used[match] = True
                 for f in range(N_HISTORY):
                     hist[k, f] = old_history[match, f]
-        e_strain = 0.0
         e_slip = 0.0
         e_dashpot = 0.0
         e_boundary = 0.0
@@ -458,7 +459,7 @@ def facet_forces(
             vx = bx - velocity[i, 0] - lever * (w1 * nz - w2 * ny)
             vy = by - velocity[i, 1] - lever * (w2 * nx - w0 * nz)
             vz = bz - velocity[i, 2] - lever * (w0 * ny - w1 * nx)
-            fx, fy, fz, strain, slip, dashpot = linear_contact_force(
+            fx, fy, fz, slip, dashpot = linear_contact_force(
                 overlap,
                 nx,
                 ny,
@@ -481,7 +482,6 @@ def facet_forces(
             torque[i, 0] += lever * (ny * fz - nz * fy)
             torque[i, 1] += lever * (nz * fx - nx * fz)
             torque[i, 2] += lever * (nx * fy - ny * fx)
-            e_strain += strain
             e_slip += slip
             e_dashpot += dashpot
             e_boundary += (fx * bx + fy * by + fz * bz) * dt
@@ -501,7 +501,6 @@ def facet_forces(
             slot_body[i, k] = -1
             for d in range(3):
                 slot_force[i, k, d] = 0.0
-        strain_energy[i] += e_strain
         slip_work[i] += e_slip
         dashpot_work[i] += e_dashpot
         boundary_work[i] += e_boundary
@@ -568,3 +567,23 @@ def gather_pair_forces(col_start, pair_force, pair_torque_j, force, torque):
     there are no boundaries; otherwise :func:`facet_forces` does it in the same pass)."""
     for i in prange(force.shape[0]):
         _add_second_body_share(i, col_start, pair_force, pair_torque_j, force, torque)
+
+
+@njit(cache=True, parallel=True)
+def contact_strain_energy(radius, row_start, pair_j, history, params, slot_body, slot_history,
+                          body_params):  # fmt: skip
+    """Spring energy (J) stored in each particle's contacts (N,): its ball-ball pairs as first
+    body, then its facet slots (eq. 3.15, from the histories of the last force evaluation).
+    Per particle, so that the engine's sum is the same for any number of threads."""
+    n = radius.shape[0]
+    energy = np.zeros(n)
+    for i in prange(n):
+        e = 0.0
+        for p in range(row_start[i], row_start[i + 1]):
+            e += spring_energy(params, history, p, radius[i], radius[pair_j[p]])
+        for k in range(slot_body.shape[1]):
+            b = slot_body[i, k]
+            if b >= 0:
+                e += spring_energy(body_params[b], slot_history[i], k, radius[i], math.inf)
+        energy[i] = e
+    return energy
