@@ -20,6 +20,11 @@ __all__ = ["SUBCOMMANDS", "build_parser", "load_subcommand", "main"]
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("dragline_perception.demo", "main", "run the main job on its embedded defaults"),
     "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
+    "bucket": (
+        "dragline_sim.bucket.cli",
+        "main",
+        "bucket-fill runs, experiments, comparison and the Newlands validation",
+    ),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
     "sample-bag": ("dragline_perception.bags.sample", "main", "write a stereo sample bag"),

@@ -82,7 +82,7 @@ def _same_run(saved_text: str, scenario: Scenario) -> bool:
     ) == replace(scenario, text="")
 
 
-def _truncate_csv(path: Path, last_step: int) -> None:
+def truncate_csv_after_step(path: Path, last_step: int) -> None:
     """Drop rows written after the checkpoint we resume from (they will be recomputed)."""
     if not path.exists():
         return
@@ -150,7 +150,7 @@ def run_scenario(
             )
         sim = Simulation.load_checkpoint(checkpoint, threads=s.threads)
         saved_scenario.write_text(scenario.text)  # the scenario as now run (steps may grow)
-        _truncate_csv(folder / "timeseries.csv", sim.step_count)
+        truncate_csv_after_step(folder / "timeseries.csv", sim.step_count)
         resumed = True
     else:
         for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):

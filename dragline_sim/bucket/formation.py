@@ -1,0 +1,344 @@
+"""The formation bed: a bin of fixed walls sized from the bucket, filled by gravity deposition
+and calibrated to a measured bulk density (thesis 3.3.4, 3.3.5, 3.3.7).
+
+The formation's DEM parameters (Table 3.5 for the Rangal coal measures) come in a
+:class:`FormationSpec`; anything done to make a full-scale run affordable is a field of it and so
+explicit in every scenario: ``radius_scale`` (particle coarsening) multiplies every radius of the
+size distribution, ``stiffness_scale`` multiplies E*.
+
+Bulk-density calibration (3.3.5): the bed's density is measured in three cubes (default 1 m^3)
+at the left, middle and right of the bin; the particle density is rescaled by target/measured
+and the bed re-settled, until the mean of the three is within the tolerance (default 2 %) of the
+target, in at most ``max_iterations`` (default 5) measurements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from dragline_sim.dem import size_distribution
+from dragline_sim.dem.analysis import sphere_box_volume
+from dragline_sim.dem.boundaries import box_walls
+from dragline_sim.dem.contact import LinearContactModel
+from dragline_sim.dem.engine import Simulation
+from dragline_sim.dem.packing import SettleCriteria, deposit_by_gravity, settle
+from dragline_sim.errors import ConfigError
+
+# Table 3.5 (Rangal coal measures, Newlands): the thesis's formation parameters.
+RANGAL = {
+    "porosity": 0.35,
+    "friction": 0.87,
+    "effective_modulus_pa": 2.82e9,
+    "stiffness_ratio": 1.0,
+    "size": {"kind": "uniform", "r_min_m": 0.025, "r_max_m": 0.2},
+    "bucket_friction": 0.58,
+    "normal_damping_ratio": 0.9,
+    "shear_damping_ratio": 0.9,
+}
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    """A formation's bulk properties and DEM parameters (SI).
+
+    bulk_density_kg_per_m3: the measured (field) bulk density the bed is calibrated to.
+    porosity: the void fraction assumed for the first particle density, rho_p = rho_b/(1 - n).
+    size: a size distribution config (``dragline_sim.dem.size_distribution.from_config``).
+    radius_scale: coarsening factor applied to every radius (1 = as given).
+    effective_modulus_pa, stiffness_ratio, friction, *_damping_ratio: the ball-ball linear model.
+    stiffness_scale: multiplies E* (1 = as given; < 1 softens the contacts for a larger dt).
+    bucket_friction: bucket-formation (soil-metal) friction, mu_sm.
+    """
+
+    bulk_density_kg_per_m3: float
+    porosity: float = RANGAL["porosity"]
+    size: dict = field(default_factory=lambda: dict(RANGAL["size"]))
+    radius_scale: float = 1.0
+    effective_modulus_pa: float = RANGAL["effective_modulus_pa"]
+    stiffness_scale: float = 1.0
+    stiffness_ratio: float = RANGAL["stiffness_ratio"]
+    friction: float = RANGAL["friction"]
+    normal_damping_ratio: float = RANGAL["normal_damping_ratio"]
+    shear_damping_ratio: float = RANGAL["shear_damping_ratio"]
+    bucket_friction: float = RANGAL["bucket_friction"]
+
+    def __post_init__(self) -> None:
+        for name in ("bulk_density_kg_per_m3", "radius_scale", "stiffness_scale"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"formation {name} must be positive and finite, got {value}")
+        if not 0.0 < self.porosity < 1.0:
+            raise ConfigError(f"formation porosity must lie in (0, 1), got {self.porosity}")
+        self.distribution()  # validates the size config
+        self.ball_model()  # validates the contact parameters
+        self.bucket_model()
+
+    def distribution(self) -> size_distribution.RadiusDistribution:
+        """The size distribution with ``radius_scale`` applied."""
+        config = dict(self.size)
+        s = self.radius_scale
+        for key in ("r_min_m", "r_max_m", "characteristic_size_m", "d_min_m", "d_max_m"):
+            if key in config:
+                config[key] = float(config[key]) * s
+        if "radii_m" in config:
+            config["radii_m"] = [float(r) * s for r in config["radii_m"]]
+        return size_distribution.from_config(config)
+
+    @property
+    def initial_particle_density(self) -> float:
+        """rho_p = rho_b / (1 - porosity), kg/m^3: the first guess of the calibration."""
+        return self.bulk_density_kg_per_m3 / (1.0 - self.porosity)
+
+    def ball_model(self) -> LinearContactModel:
+        return LinearContactModel(
+            effective_modulus=self.effective_modulus_pa * self.stiffness_scale,
+            stiffness_ratio=self.stiffness_ratio,
+            friction=self.friction,
+            normal_damping_ratio=self.normal_damping_ratio,
+            shear_damping_ratio=self.shear_damping_ratio,
+        )
+
+    def bucket_model(self) -> LinearContactModel:
+        """Ball-bucket contacts: the formation's stiffness and damping, soil-metal friction."""
+        return replace(self.ball_model(), friction=self.bucket_friction)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class BinSpec:
+    """Bin size in multiples of the bucket (3.3.7: at least ten bucket lengths long, three
+    bucket widths wide, material at least twice the bucket height deep)."""
+
+    length_in_bucket_lengths: float = 10.0
+    width_in_bucket_widths: float = 3.0
+    depth_in_bucket_heights: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"bin {name} must be positive, got {value}")
+        if self.width_in_bucket_widths < 1.0:
+            raise ConfigError("the bin must be wider than the bucket (width_in_bucket_widths >= 1)")
+
+    def box(self, bucket_length_m: float, bucket_width_m: float, bucket_height_m: float):
+        """(lo (3,), hi (3,)) of the material: x along the drag from 0, y centred, z up from 0."""
+        length = self.length_in_bucket_lengths * bucket_length_m
+        width = self.width_in_bucket_widths * bucket_width_m
+        depth = self.depth_in_bucket_heights * bucket_height_m
+        return np.array([0.0, -0.5 * width, 0.0]), np.array([length, 0.5 * width, depth])
+
+
+@dataclass(frozen=True)
+class CalibrationStep:
+    """One measurement of the bulk-density calibration."""
+
+    particle_density_kg_per_m3: float
+    region_densities_kg_per_m3: tuple[float, float, float]
+
+    @property
+    def bulk_density_kg_per_m3(self) -> float:
+        return float(np.mean(self.region_densities_kg_per_m3))
+
+
+@dataclass
+class Bed:
+    """A settled, calibrated bed: particle state and how it was made."""
+
+    position: np.ndarray  # (N, 3) m
+    velocity: np.ndarray  # (N, 3) m/s
+    radius: np.ndarray  # (N,) m
+    particle_density_kg_per_m3: float
+    bin_lo: np.ndarray  # (3,) m
+    bin_hi: np.ndarray  # (3,) m: hi[2] is the bin wall height, not the bed surface
+    surface_z_m: float
+    calibration: list[CalibrationStep]
+    settle_steps: int
+
+    @property
+    def mass(self) -> np.ndarray:
+        return self.particle_density_kg_per_m3 * 4.0 / 3.0 * math.pi * self.radius**3
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(
+            tmp,
+            position=self.position,
+            velocity=self.velocity,
+            radius=self.radius,
+            particle_density=self.particle_density_kg_per_m3,
+            bin_lo=self.bin_lo,
+            bin_hi=self.bin_hi,
+            surface_z=self.surface_z_m,
+            calibration=np.array(
+                [
+                    [c.particle_density_kg_per_m3, *c.region_densities_kg_per_m3]
+                    for c in self.calibration
+                ]
+            ).reshape(-1, 4),
+            settle_steps=self.settle_steps,
+        )
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Bed:
+        with np.load(path) as data:
+            return cls(
+                position=data["position"],
+                velocity=data["velocity"],
+                radius=data["radius"],
+                particle_density_kg_per_m3=float(data["particle_density"]),
+                bin_lo=data["bin_lo"],
+                bin_hi=data["bin_hi"],
+                surface_z_m=float(data["surface_z"]),
+                calibration=[
+                    CalibrationStep(float(row[0]), tuple(float(v) for v in row[1:]))
+                    for row in data["calibration"]
+                ],
+                settle_steps=int(data["settle_steps"]),
+            )
+
+
+def surface_height(position: np.ndarray, radius: np.ndarray, lo, hi, cell_m: float) -> float:
+    """Mean free-surface height (m): the highest particle top z + r in each column of a
+    ``cell_m`` grid over the bin floor, averaged over columns one cell away from the walls."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    nx = max(1, int((hi[0] - lo[0]) / cell_m))
+    ny = max(1, int((hi[1] - lo[1]) / cell_m))
+    ix = np.clip(((position[:, 0] - lo[0]) / (hi[0] - lo[0]) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((position[:, 1] - lo[1]) / (hi[1] - lo[1]) * ny).astype(int), 0, ny - 1)
+    top = np.full((nx, ny), -np.inf)
+    np.maximum.at(top, (ix, iy), position[:, 2] + radius)
+    inner = top[1:-1, 1:-1] if nx > 2 and ny > 2 else top
+    inner = inner[np.isfinite(inner)]
+    return float(np.mean(inner)) if inner.size else float(np.max(position[:, 2] + radius))
+
+
+def calibration_regions(lo, hi, surface_z: float, side_m: float) -> list[tuple]:
+    """Three cubes of side ``side_m`` at the left, middle and right of the bin (1/6, 1/2, 5/6
+    of its length), centred across the width and at half the bed depth."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    half = 0.5 * side_m
+    zc = lo[2] + 0.5 * (surface_z - lo[2])
+    yc = 0.5 * (lo[1] + hi[1])
+    if surface_z - lo[2] < side_m or hi[1] - lo[1] < side_m:
+        raise ConfigError(
+            f"calibration cubes of {side_m} m do not fit a bed {surface_z - lo[2]:.2f} m deep "
+            f"and {hi[1] - lo[1]:.2f} m wide; pass a smaller calibration_region_m"
+        )
+    regions = []
+    for fraction in (1 / 6, 1 / 2, 5 / 6):
+        xc = lo[0] + fraction * (hi[0] - lo[0])
+        centre = np.array([xc, yc, zc])
+        regions.append((centre - half, centre + half))
+    return regions
+
+
+def region_density(position, radius, mass, region) -> float:
+    """Mass density (kg/m^3) in an axis-aligned box, partial spheres counted by volume."""
+    lo, hi = region
+    inside = sphere_box_volume(position, radius, lo, hi)
+    volume = 4.0 / 3.0 * math.pi * radius**3
+    return float(np.sum(mass * inside / volume) / np.prod(np.asarray(hi) - np.asarray(lo)))
+
+
+def particle_count(spec: FormationSpec, lo, hi) -> int:
+    """Particles that fill the bin's material volume at the spec's porosity."""
+    volume = float(np.prod(np.asarray(hi) - np.asarray(lo)))
+    return size_distribution.particle_count_for_volume(
+        spec.distribution(), volume, 1.0 - spec.porosity
+    )
+
+
+def build_bed(
+    spec: FormationSpec,
+    lo,
+    hi,
+    *,
+    seed: int = 0,
+    calibration_region_m: float = 1.0,
+    tolerance: float = 0.02,
+    max_iterations: int = 5,
+    settle_speed_m_per_s: float = 0.05,
+    threads: int | None = None,
+    progress: bool = False,
+    log=None,
+) -> Bed:
+    """Deposit the formation into the bin [lo, hi] by gravity, then calibrate its bulk density.
+
+    Raises ConfigError when the density does not come within ``tolerance`` in
+    ``max_iterations`` measurements.
+    """
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    n = particle_count(spec, lo, hi)
+    radii = spec.distribution().sample(n, rng)
+    density = spec.initial_particle_density
+    criteria = SettleCriteria(
+        max_speed_m_per_s=settle_speed_m_per_s, check_every=500, min_steps=2000, max_steps=400_000
+    )
+    sim = deposit_by_gravity(
+        radii,
+        lo,
+        hi,
+        density,
+        spec.ball_model(),
+        rng=rng,
+        criteria=criteria,
+        threads=threads,
+        progress=progress,
+    )
+    steps = sim.step_count
+    history: list[CalibrationStep] = []
+    target = spec.bulk_density_kg_per_m3
+    for iteration in range(max_iterations):
+        surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())
+        regions = calibration_regions(lo, hi, surface, calibration_region_m)
+        measured = tuple(region_density(sim.position, sim.radius, sim.mass, r) for r in regions)
+        step = CalibrationStep(density, measured)
+        history.append(step)
+        if log:
+            log(
+                f"calibration {iteration + 1}: particle density {density:.1f} kg/m^3 -> bulk "
+                f"{step.bulk_density_kg_per_m3:.1f} kg/m^3 (target {target:.1f})"
+            )
+        if abs(step.bulk_density_kg_per_m3 / target - 1.0) <= tolerance:
+            break
+        if iteration == max_iterations - 1:
+            raise ConfigError(
+                f"bulk density {step.bulk_density_kg_per_m3:.1f} kg/m^3 not within "
+                f"{tolerance:.0%} of {target:.1f} after {max_iterations} iterations; raise "
+                "max_iterations, enlarge calibration_region_m (fewer partial particles), or "
+                "check the porosity"
+            )
+        density *= target / step.bulk_density_kg_per_m3
+        # the same packing with the new particle density, re-settled under its new weight
+        sim = Simulation(
+            sim.position,
+            sim.radius,
+            density,
+            ball_model=spec.ball_model(),
+            velocity=sim.velocity,
+            planes=box_walls(lo, hi),
+            threads=threads,
+        )
+        steps += settle(sim, criteria, progress)
+    surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())
+    return Bed(
+        position=sim.position.copy(),
+        velocity=sim.velocity.copy(),
+        radius=sim.radius.copy(),
+        particle_density_kg_per_m3=density,
+        bin_lo=lo,
+        bin_hi=hi,
+        surface_z_m=surface,
+        calibration=history,
+        settle_steps=steps,
+    )

@@ -1,0 +1,360 @@
+"""One bucket-fill run into a run folder, resumable (thesis 3.3).
+
+Run folder layout::
+
+    <out>/<name>/scenario.toml      the scenario as run
+                 bed.npz, bed.json  the calibrated formation bed and what it depends on
+                 bucket.stl         the bucket as simulated (bucket frame)
+                 timeseries.csv     one row per measurement (measure.COLUMNS)
+                 particles.pvd      ParaView collections of the VTK frames
+                 bucket.pvd
+                 checkpoint.npz     latest state; a rerun resumes from it
+                 filling_curve.png, forces.png, zones.png
+                 summary.json, summary.md
+
+A finished run (summary.json present, same scenario) is returned as it is; a different scenario
+in the same folder is an error unless ``fresh``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dragline_sim.bucket.drag import DragPath, drag_path
+from dragline_sim.bucket.formation import Bed, build_bed
+from dragline_sim.bucket.measure import COLUMNS, BucketState, measure
+from dragline_sim.bucket.scenario import BucketScenario, parse_scenario
+from dragline_sim.bucket.shapes import BucketShape, bucket_shape
+from dragline_sim.dem.boundaries import TriangleMesh, box_walls
+from dragline_sim.dem.engine import Simulation
+from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
+from dragline_sim.dem.run import truncate_csv_after_step
+from dragline_sim.errors import ConfigError
+
+
+def bin_box(scenario: BucketScenario, shape: BucketShape):
+    """(lo, hi) of the bin's material, from the bucket's dimensions and the bin multiples."""
+    return scenario.bin.box(shape.length_m, shape.width_m, shape.height_m)
+
+
+def prepare_bed(scenario: BucketScenario, folder: Path, progress: bool, log) -> Bed:
+    """The calibrated bed: read from ``bed.npz`` when it was made for the same formation, bin
+    and seed, else deposited, calibrated and saved."""
+    key = json.dumps(scenario.bed_key(), sort_keys=True)
+    bed_file, key_file = folder / "bed.npz", folder / "bed.json"
+    if bed_file.exists() and key_file.exists() and key_file.read_text() == key:
+        return Bed.load(bed_file)
+    shape = bucket_shape(scenario)
+    lo, hi = bin_box(scenario, shape)
+    started = time.perf_counter()
+    bed = build_bed(
+        scenario.formation,
+        lo,
+        hi,
+        seed=scenario.run.seed,
+        calibration_region_m=scenario.calibration_region_m,
+        threads=scenario.run.threads,
+        progress=progress,
+        log=log,
+    )
+    log(
+        f"bed: {len(bed.radius)} particles, surface at {bed.surface_z_m:.2f} m, "
+        f"{time.perf_counter() - started:.0f} s"
+    )
+    bed.save(bed_file)
+    key_file.write_text(key)
+    return bed
+
+
+def build_simulation(scenario: BucketScenario, bed: Bed, shape: BucketShape, path: DragPath):
+    """The drag simulation: the bed in its bin, the bucket (body and lip) on its path."""
+    spec = scenario.formation
+    motion = path.motion()
+    meshes = [
+        TriangleMesh(part.vertices, part.faces, name=name, motion=motion, model=spec.bucket_model())
+        for name, part in (("bucket", shape.body), ("bucket_lip", shape.lip))
+    ]
+    return Simulation(
+        bed.position,
+        bed.radius,
+        bed.particle_density_kg_per_m3,
+        ball_model=spec.ball_model(),
+        velocity=bed.velocity,
+        planes=box_walls(bed.bin_lo, bed.bin_hi),
+        meshes=meshes,
+        time_step_safety=scenario.run.time_step_safety,
+        threads=scenario.run.threads,
+    )
+
+
+def bucket_state(sim: Simulation, path: DragPath, previous_speed: float, interval: float):
+    forces = sim.boundary_forces()
+    velocity = path.velocity(sim.time)
+    return BucketState(
+        time_s=sim.time,
+        drag_distance_m=path.drag_distance(sim.time),
+        rotation=path.rotation,
+        lip_position_m=path.lip_position(sim.time),
+        velocity_m_per_s=velocity,
+        acceleration_m_per_s2=(velocity[0] - previous_speed) / interval,
+        body_force_n=np.asarray(forces["bucket"][0]),
+        lip_force_n=np.asarray(forces["bucket_lip"][0]),
+        boundary_work_j=float(sim.boundary_work.sum()),
+    )
+
+
+def escaped_count(sim: Simulation, lo, hi) -> int:
+    """Particles outside the bin's walls or below its floor (the walls should hold them all)."""
+    x = sim.position
+    r = sim.radius
+    outside = (x[:, 0] + r < lo[0]) | (x[:, 0] - r > hi[0]) | (x[:, 1] + r < lo[1])
+    outside |= (x[:, 1] - r > hi[1]) | (x[:, 2] + r < lo[2])
+    return int(outside.sum())
+
+
+class _Outputs:
+    """CSV rows and VTK frames of one run folder."""
+
+    def __init__(self, folder: Path, sim: Simulation):
+        self.folder = folder
+        self.csv = TimeSeriesCsv(folder / "timeseries.csv", COLUMNS)
+        self.frames: dict[str, list[tuple[float, str]]] = {"particles": [], "bucket": []}
+        for kind, frames in self.frames.items():
+            for existing in sorted(folder.glob(f"{kind}_*.vtp")):
+                step = int(existing.stem.split("_")[-1])
+                if step <= sim.step_count:
+                    frames.append((step * sim.dt, existing.name))
+
+    def snapshot(self, sim: Simulation, in_bucket: np.ndarray) -> None:
+        name = f"particles_{sim.step_count:09d}.vtp"
+        write_particles_vtk(
+            self.folder / name,
+            sim.position,
+            sim.radius,
+            {"velocity": sim.velocity, "in_bucket": in_bucket.astype(float)},
+        )
+        self.frames["particles"].append((sim.time, name))
+        vertices, faces, mesh_index = sim.mesh_surface()
+        mesh_name = f"bucket_{sim.step_count:09d}.vtp"
+        write_mesh_vtk(self.folder / mesh_name, vertices, faces, {"part": mesh_index})
+        self.frames["bucket"].append((sim.time, mesh_name))
+        for kind, frames in self.frames.items():
+            write_pvd(self.folder / f"{kind}.pvd", frames)
+
+
+def _every(seconds: float, dt: float) -> int:
+    return max(1, round(seconds / dt)) if seconds > 0 else 0
+
+
+def run_bucket_fill(
+    scenario: BucketScenario,
+    out_dir: str | Path,
+    *,
+    progress: bool = True,
+    fresh: bool = False,
+    log=print,
+) -> dict:
+    """Run (or resume, or return the finished) bucket-fill run ``out_dir/<run.name>``."""
+    folder = Path(out_dir) / scenario.run.name
+    folder.mkdir(parents=True, exist_ok=True)
+    saved = folder / "scenario.toml"
+    summary_file = folder / "summary.json"
+    checkpoint = folder / "checkpoint.npz"
+    if saved.exists() and not fresh:
+        previous = parse_scenario(saved.read_text(), scenario.source_dir, str(saved))
+        if previous != scenario:
+            raise ConfigError(
+                f"{folder} holds a run of a different scenario; use another --out or --fresh"
+            )
+        if summary_file.exists():
+            return json.loads(summary_file.read_text())
+    started = time.perf_counter()
+    shape = bucket_shape(scenario)
+    if fresh or not checkpoint.exists():
+        for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):
+            (folder / stale).unlink(missing_ok=True)
+        for stale in [*folder.glob("particles_*.vtp"), *folder.glob("bucket_*.vtp")]:
+            stale.unlink()
+    saved.write_text(scenario.to_toml())
+    shape.write_stl(folder / "bucket.stl")
+    bed = prepare_bed(scenario, folder, progress, log)
+    path = drag_path(
+        scenario.drag,
+        shape.length_m,
+        bed.bin_lo,
+        bed.bin_hi,
+        bed.surface_z_m,
+        shape.surface.vertices,
+    )
+    resumed = checkpoint.exists()
+    if resumed:
+        sim = Simulation.load_checkpoint(checkpoint, threads=scenario.run.threads)
+        truncate_csv_after_step(folder / "timeseries.csv", sim.step_count)
+        log(f"resumed at t = {sim.time:.2f} s")
+    else:
+        sim = build_simulation(scenario, bed, shape, path)
+    outputs = _Outputs(folder, sim)
+    settings = scenario.run
+    measure_steps = _every(settings.measure_every_s, sim.dt)
+    snapshot_steps = _every(settings.snapshot_every_s, sim.dt)
+    checkpoint_steps = _every(settings.checkpoint_every_s, sim.dt)
+    end_step = math.ceil(path.end_time_s / sim.dt)
+    interval = measure_steps * sim.dt
+    bulk = scenario.formation.bulk_density_kg_per_m3
+    bucket_mass = float(scenario.bucket.get("mass_kg", 37000.0))
+
+    def record() -> None:
+        state = bucket_state(sim, path, path.velocity(sim.time - interval)[0], interval)
+        row = measure(
+            state,
+            shape,
+            sim.position,
+            sim.radius,
+            sim.mass,
+            bed.particle_density_kg_per_m3,
+            bulk,
+            bucket_mass,
+            scenario.formation.bucket_friction,
+            settings.alpha,
+        )
+        row.update(
+            step=sim.step_count,
+            particles=len(sim.radius),
+            escaped=escaped_count(sim, bed.bin_lo, bed.bin_hi),
+            max_speed_m_per_s=sim.max_speed(),
+        )
+        outputs.csv.append(row)
+
+    def snapshot() -> None:
+        from dragline_sim.bucket.geometry import to_bucket_frame
+
+        local = to_bucket_frame(sim.position, path.rotation, path.lip_position(sim.time))
+        outputs.snapshot(sim, shape.region.contains(local))
+
+    from tqdm import tqdm
+
+    if not resumed:
+        record()
+        if snapshot_steps:
+            snapshot()
+    bar = tqdm(
+        total=end_step,
+        initial=sim.step_count,
+        desc=settings.name,
+        unit="step",
+        disable=not progress,
+    )
+    try:
+        with bar:
+            while sim.step_count < end_step:
+                target = min(end_step, (sim.step_count // measure_steps + 1) * measure_steps)
+                k = target - sim.step_count
+                sim.step(k)
+                bar.update(k)
+                record()
+                if snapshot_steps and sim.step_count % snapshot_steps < measure_steps:
+                    snapshot()
+                if checkpoint_steps and sim.step_count % checkpoint_steps < measure_steps:
+                    sim.save_checkpoint(checkpoint)
+    finally:
+        outputs.csv.close()
+    sim.save_checkpoint(checkpoint)
+    summary = summarize(folder, scenario, shape, bed, sim, time.perf_counter() - started)
+    summary["resumed"] = resumed
+    summary_file.write_text(json.dumps(summary, indent=2))
+    write_summary_markdown(folder / "summary.md", summary)
+    from dragline_sim.bucket.plots import plot_run
+
+    plot_run(folder)
+    return summary
+
+
+def read_timeseries(path: Path) -> dict[str, np.ndarray]:
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
+
+
+def distance_to_fraction(distance: np.ndarray, payload: np.ndarray, fraction: float) -> float:
+    """First drag distance (m) at which the payload reaches ``fraction`` of its final value."""
+    if len(payload) == 0 or payload[-1] <= 0:
+        return math.nan
+    reached = np.nonzero(payload >= fraction * payload[-1])[0]
+    return float(distance[reached[0]])
+
+
+def summarize(folder: Path, scenario, shape: BucketShape, bed: Bed, sim: Simulation, wall):
+    series = read_timeseries(folder / "timeseries.csv")
+    payload_t = series["payload_t"]
+    final = float(payload_t[-1])
+    energy = float(series["drag_energy_contact_j"][-1])
+    dragging = series["drag_distance_m"] > 0
+    return {
+        "name": scenario.run.name,
+        "seed": scenario.run.seed,
+        "bulk_density_kg_per_m3": scenario.formation.bulk_density_kg_per_m3,
+        "particle_density_kg_per_m3": bed.particle_density_kg_per_m3,
+        "calibrated_bulk_density_kg_per_m3": bed.calibration[-1].bulk_density_kg_per_m3,
+        "calibration_iterations": len(bed.calibration),
+        "particles": int(len(sim.radius)),
+        "escaped": int(series["escaped"][-1]),
+        "dt_s": sim.dt,
+        "steps": sim.step_count,
+        "drag_distance_m": float(series["drag_distance_m"][-1]),
+        "payload_t": final,
+        "fill_factor": float(series["fill_factor"][-1]),
+        "rated_capacity_m3": shape.rated_capacity_m3,
+        "distance_to_90pct_payload_m": distance_to_fraction(
+            series["drag_distance_m"], payload_t, 0.9
+        ),
+        "mean_drag_force_contact_n": float(np.mean(series["drag_force_contact_n"][dragging]))
+        if dragging.any()
+        else math.nan,
+        "mean_drag_force_formula_n": float(np.mean(series["drag_force_formula_n"][dragging]))
+        if dragging.any()
+        else math.nan,
+        "drag_energy_contact_j": energy,
+        "drag_energy_formula_j": float(series["drag_energy_formula_j"][-1]),
+        "drag_energy_per_tonne_j_per_t": energy / final if final > 0 else math.nan,
+        "max_zone_density_kg_per_m3": {
+            name.split("_")[1]: float(series[name].max())
+            for name in series
+            if name.startswith("zone_")
+        },
+        "radius_scale": scenario.formation.radius_scale,
+        "stiffness_scale": scenario.formation.stiffness_scale,
+        "wall_time_s": wall,
+        "folder": str(folder),
+    }
+
+
+def write_summary_markdown(path: Path, s: dict) -> None:
+    lines = [
+        f"# Bucket-fill run `{s['name']}`",
+        "",
+        f"- formation bulk density {s['bulk_density_kg_per_m3']:.0f} kg/m^3 (bed calibrated to "
+        f"{s['calibrated_bulk_density_kg_per_m3']:.0f} in {s['calibration_iterations']} "
+        f"measurements; particle density {s['particle_density_kg_per_m3']:.0f} kg/m^3)",
+        f"- {s['particles']} particles (radius scale {s['radius_scale']}, stiffness scale "
+        f"{s['stiffness_scale']}), {s['escaped']} outside the bin at the end",
+        f"- drag of {s['drag_distance_m']:.1f} m: payload {s['payload_t']:.1f} t, fill factor "
+        f"{s['fill_factor']:.2f} of {s['rated_capacity_m3']:.1f} m^3",
+        f"- 90 % of the final payload after {s['distance_to_90pct_payload_m']:.1f} m",
+        f"- mean drag force: {s['mean_drag_force_contact_n'] / 1e3:.0f} kN from the contact "
+        f"forces, {s['mean_drag_force_formula_n'] / 1e3:.0f} kN from eq. 3.36",
+        f"- drag energy: {s['drag_energy_contact_j'] / 1e6:.2f} MJ from the contact forces "
+        f"({s['drag_energy_per_tonne_j_per_t'] / 1e3:.1f} kJ/t), "
+        f"{s['drag_energy_formula_j'] / 1e6:.2f} MJ from eq. 3.37",
+        f"- wall time {s['wall_time_s']:.0f} s",
+        "",
+        "Plots: `filling_curve.png`, `forces.png`, `zones.png`. ParaView: open "
+        "`particles.pvd` and `bucket.pvd`.",
+        "",
+    ]
+    path.write_text("\n".join(lines))
