@@ -15,10 +15,13 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "bucket" 
 
 def _sweep_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
+        "--threads", type=int, help="Numba threads per run (default: all cores for one worker)"
+    )
+    parser.add_argument(
         "--workers",
         type=int,
         default=1,
-        help="local worker processes (default 1: each run uses run.threads)",
+        help="local worker processes (default 1)",
     )
     parser.add_argument(
         "--scheduler",
@@ -63,6 +66,27 @@ def _parser() -> argparse.ArgumentParser:
         "--seeds", type=int, default=1, help="seeds per density (default 1: the thesis's six runs)"
     )
     _sweep_options(validate)
+    experiment = sub.add_parser(
+        "experiment",
+        help="a thesis experiment (fragmentation, density, zones): runs and a report of which "
+        "findings this model reproduces",
+    )
+    experiment.add_argument("file", help="experiment TOML, e.g. scenarios/bucket/density.toml")
+    experiment.add_argument("--out", help="run folders (default runs/<experiment name>)")
+    experiment.add_argument("--report", help="report folder (default docs/reports/<name>)")
+    _sweep_options(experiment)
+    compare = sub.add_parser(
+        "compare",
+        help="two buckets on the same formation over several seeds: payload, distance to 90 "
+        "%% payload, drag energy per tonne, with confidence intervals and paired t-tests",
+    )
+    compare.add_argument("scenario_a", help="scenario of bucket A (its bin sizes the beds)")
+    compare.add_argument("scenario_b", help="scenario of bucket B (same formation and drag)")
+    compare.add_argument("--seeds", type=int, default=3, help="number of seeds (default 3)")
+    compare.add_argument("--labels", nargs=2, default=["A", "B"], metavar=("A", "B"))
+    compare.add_argument("--out", default="runs/compare", help="run folders (resumable)")
+    compare.add_argument("--report", help="report folder (default: --out)")
+    _sweep_options(compare)
     stl = sub.add_parser("write-stl", help="write a scenario's bucket as STL (bucket frame)")
     stl.add_argument("out", help="STL file to write")
     stl.add_argument("--scenario", default=str(DEFAULT_SCENARIO))
@@ -95,6 +119,41 @@ def main(argv: list[str] | None = None) -> int:
             )
             print(json.dumps(summary, indent=2))
             return 0
+        if args.command == "experiment":
+            from dragline_sim.bucket.experiments import load_experiment, run_experiment
+
+            spec, base = load_experiment(args.file)
+            figures = run_experiment(
+                spec,
+                base,
+                args.out or f"runs/{spec.name}",
+                args.report or f"docs/reports/{spec.name}",
+                workers=args.workers,
+                threads_per_task=args.threads,
+                scheduler=args.scheduler,
+                progress=not args.no_progress,
+            )
+            for finding in figures["findings"]:
+                mark = "reproduced" if finding["reproduced"] else "NOT reproduced"
+                print(f"[{finding['section']}] {mark}: {finding['thesis']}")
+            return 0
+        if args.command == "compare":
+            from dragline_sim.bucket.compare import compare_buckets
+
+            figures = compare_buckets(
+                load_scenario(args.scenario_a),
+                load_scenario(args.scenario_b),
+                args.out,
+                args.report,
+                seeds=range(args.seeds),
+                labels=tuple(args.labels),
+                workers=args.workers,
+                threads_per_task=args.threads,
+                scheduler=args.scheduler,
+                progress=not args.no_progress,
+            )
+            print(json.dumps(figures["metrics"], indent=2))
+            return 0
         if args.command == "validate":
             from dragline_sim.bucket.validation import validate
 
@@ -104,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.report,
                 seeds_per_density=args.seeds,
                 workers=args.workers,
+                threads_per_task=args.threads,
                 scheduler=args.scheduler,
                 progress=not args.no_progress,
             )

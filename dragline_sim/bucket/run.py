@@ -43,13 +43,28 @@ def bin_box(scenario: BucketScenario, shape: BucketShape):
     return scenario.bin.box(shape.length_m, shape.width_m, shape.height_m)
 
 
-def prepare_bed(scenario: BucketScenario, folder: Path, progress: bool, log) -> Bed:
-    """The calibrated bed: read from ``bed.npz`` when it was made for the same formation, bin
-    and seed, else deposited, calibrated and saved."""
+def prepare_bed(
+    scenario: BucketScenario,
+    folder: Path,
+    progress: bool = False,
+    log=print,
+    same_bucket: bool = True,
+) -> Bed:
+    """The calibrated bed in ``folder``: read from its ``bed.npz`` when it was made for the same
+    formation, bin and seed (and bucket, which sizes the bin, unless ``same_bucket`` is False:
+    a shared bed of a comparison), else deposited, calibrated and saved there."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     key = json.dumps(scenario.bed_key(), sort_keys=True)
     bed_file, key_file = folder / "bed.npz", folder / "bed.json"
-    if bed_file.exists() and key_file.exists() and key_file.read_text() == key:
-        return Bed.load(bed_file)
+    if bed_file.exists() and key_file.exists():
+        saved = json.loads(key_file.read_text())
+        wanted = scenario.bed_key()
+        if not same_bucket:
+            saved.pop("bucket", None)
+            wanted.pop("bucket", None)
+        if saved == json.loads(json.dumps(wanted)):
+            return Bed.load(bed_file)
     shape = bucket_shape(scenario)
     lo, hi = bin_box(scenario, shape)
     started = time.perf_counter()
@@ -159,8 +174,12 @@ def run_bucket_fill(
     progress: bool = True,
     fresh: bool = False,
     log=print,
+    bed_folder: str | Path | None = None,
 ) -> dict:
-    """Run (or resume, or return the finished) bucket-fill run ``out_dir/<run.name>``."""
+    """Run (or resume, or return the finished) bucket-fill run ``out_dir/<run.name>``.
+
+    ``bed_folder``: where the formation bed is kept (default: the run folder); runs that share
+    one (a bucket comparison) drag through the same bed."""
     folder = Path(out_dir) / scenario.run.name
     folder.mkdir(parents=True, exist_ok=True)
     saved = folder / "scenario.toml"
@@ -168,13 +187,19 @@ def run_bucket_fill(
     checkpoint = folder / "checkpoint.npz"
     if saved.exists() and not fresh:
         previous = parse_scenario(saved.read_text(), scenario.source_dir, str(saved))
-        if previous != scenario:
+        if previous.with_changes(run={"threads": 1}) != scenario.with_changes(run={"threads": 1}):
             raise ConfigError(
                 f"{folder} holds a run of a different scenario; use another --out or --fresh"
             )
         if summary_file.exists():
             return json.loads(summary_file.read_text())
     started = time.perf_counter()
+    import numba
+
+    available = numba.config.NUMBA_NUM_THREADS
+    if scenario.run.threads > available:  # a machine (or NUMBA_NUM_THREADS) with fewer threads
+        log(f"run.threads = {scenario.run.threads} > {available} available: using {available}")
+        scenario = scenario.with_changes(run={"threads": available})
     shape = bucket_shape(scenario)
     if fresh or not checkpoint.exists():
         for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):
@@ -183,7 +208,10 @@ def run_bucket_fill(
             stale.unlink()
     saved.write_text(scenario.to_toml())
     shape.write_stl(folder / "bucket.stl")
-    bed = prepare_bed(scenario, folder, progress, log)
+    if bed_folder:
+        bed = prepare_bed(scenario, Path(bed_folder), progress, log, same_bucket=False)
+    else:
+        bed = prepare_bed(scenario, folder, progress, log)
     path = drag_path(
         scenario.drag,
         shape.length_m,
@@ -358,3 +386,18 @@ def write_summary_markdown(path: Path, s: dict) -> None:
         "",
     ]
     path.write_text("\n".join(lines))
+
+
+def run_from_toml(
+    scenario_toml: str, source_dir: str, out_dir: str, bed_folder: str | None = None
+) -> dict:
+    """One run of a sweep, from the scenario's TOML text (top level, so that worker processes
+    can import it); returns its summary. It runs on the Numba threads the sweep gives it
+    (``run_sweep(threads_per_task=...)``), not the scenario's ``run.threads``."""
+    import numba
+
+    scenario = parse_scenario(scenario_toml, Path(source_dir))
+    scenario = scenario.with_changes(run={"threads": numba.get_num_threads()})
+    return run_bucket_fill(
+        scenario, out_dir, progress=False, log=lambda _msg: None, bed_folder=bed_folder
+    )

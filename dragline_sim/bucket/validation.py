@@ -108,15 +108,6 @@ def filling_shape(distance: np.ndarray, payload: np.ndarray) -> dict:
     }
 
 
-def run_task(scenario_toml: str, source_dir: str, out_dir: str) -> dict:
-    """One run of a sweep (top level, so that worker processes can import it)."""
-    from dragline_sim.bucket.run import run_bucket_fill
-    from dragline_sim.bucket.scenario import parse_scenario
-
-    scenario = parse_scenario(scenario_toml, Path(source_dir))
-    return run_bucket_fill(scenario, out_dir, progress=False, log=lambda _msg: None)
-
-
 def validate(
     base: BucketScenario,
     out_dir: str | Path,
@@ -125,11 +116,13 @@ def validate(
     seeds_per_density: int = 1,
     densities=THESIS_DENSITIES,
     workers: int = 1,
+    threads_per_task: int | None = None,
     scheduler=None,
     progress: bool = True,
 ) -> dict:
     """Run the model at the validation densities (finished runs kept and skipped), score it as
     Table 3.6 does, and write ``report_dir``/report.md, figures.json and plots."""
+    from dragline_sim.bucket.run import run_from_toml
     from dragline_sim.sweep import Task, run_sweep
 
     out_dir, report_dir = Path(out_dir), Path(report_dir)
@@ -148,11 +141,12 @@ def validate(
         }
         tasks.append(Task(key=scenario.run.name, params=params))
     records = run_sweep(
-        run_task,
+        run_from_toml,
         tasks,
         out_dir / "results.jsonl",
         scheduler=scheduler,
         workers=workers,
+        threads_per_task=threads_per_task,
         progress=progress,
         description="newlands",
     )

@@ -8,6 +8,7 @@ the same scenario (a run stopped and resumed from its checkpoint must end identi
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -95,14 +96,15 @@ def test_payload_is_the_mass_in_the_measuring_region(finished) -> None:
 
 
 def test_stopped_run_resumes_to_the_same_end(finished, tmp_path, monkeypatch) -> None:
-    summary, series, _ = finished
+    summary, series, folder = finished
     scenario = load_scenario(SCENARIO)
+    (tmp_path / "reduced").mkdir()
+    for name in ("bed.npz", "bed.json"):  # the same bed (its making is tested above)
+        shutil.copy(folder / name, tmp_path / "reduced" / name)
     original_step = Simulation.step
-    calls = {"n": 0}
 
     def failing_step(self, steps=1):
-        calls["n"] += 1
-        if calls["n"] == 40:  # after the first checkpoints, mid-drag
+        if self.meshes and self.time > 1.2:  # mid-drag, after the checkpoints at 0.5 and 1.0 s
             raise KeyboardInterrupt
         return original_step(self, steps)
 
