@@ -3,6 +3,7 @@ file: a base scenario plus an ``[experiment]`` table naming the parameter varied
 
     [experiment]
     name = "fragmentation"            # fragmentation | density | zones
+    base = "newlands.toml"            # optional: the scenario this file's tables change
     parameter = "formation.size"      # table.field of the base scenario
     values = [ {...}, ... ]           # one run per value (and seed)
     labels = ["2.5-25 cm", ...]
@@ -24,7 +25,7 @@ import numpy as np
 from scipy import stats
 
 from dragline_sim.bucket.run import read_timeseries, run_from_toml
-from dragline_sim.bucket.scenario import BucketScenario, parse_scenario
+from dragline_sim.bucket.scenario import BucketScenario, merged_tables, scenario_from_tables
 from dragline_sim.errors import ConfigError
 
 KINDS = ("fragmentation", "density", "zones")
@@ -48,7 +49,7 @@ def load_experiment(path: str | Path) -> tuple[Experiment, BucketScenario]:
     table = data.pop("experiment", None)
     if table is None:
         raise ConfigError(f"{path} has no [experiment] table")
-    allowed = {"name", "parameter", "values", "labels", "seeds"}
+    allowed = {"name", "parameter", "values", "labels", "seeds", "base"}
     if set(table) - allowed or "name" not in table:
         raise ConfigError(f"{path} [experiment] takes {sorted(allowed)}; got {sorted(table)}")
     if table["name"] not in KINDS:
@@ -64,19 +65,14 @@ def load_experiment(path: str | Path) -> tuple[Experiment, BucketScenario]:
         labels,
         tuple(int(s) for s in table.get("seeds", [0])),
     )
-    return experiment, parse_scenario(_dump_without_experiment(path), path.parent, str(path))
-
-
-def _dump_without_experiment(path: Path) -> str:
-    """The file's text without its [experiment] table (the base scenario)."""
-    lines, keep = [], True
-    for line in path.read_text().splitlines():
-        stripped = line.strip()
-        if stripped.startswith("[") and not stripped.startswith("[["):
-            keep = stripped != "[experiment]"
-        if keep:
-            lines.append(line)
-    return "\n".join(lines) + "\n"
+    if "base" in table:  # a base scenario file, with this file's tables laid over it
+        base_path = path.parent / table["base"]
+        try:
+            base_tables = tomllib.loads(base_path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as err:
+            raise ConfigError(f"{path}: cannot read its base scenario {base_path}: {err}") from err
+        data = merged_tables(base_tables, data)
+    return experiment, scenario_from_tables(data, path.parent, str(path))
 
 
 def variant(base: BucketScenario, experiment: Experiment, index: int, seed: int):

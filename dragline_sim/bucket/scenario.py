@@ -175,6 +175,19 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{where}: not valid TOML: {err}") from err
+    return scenario_from_tables(data, source_dir, where)
+
+
+def merged_tables(base: dict, changes: dict) -> dict:
+    """``base`` tables with ``changes`` laid over them key by key (one level deep)."""
+    merged = {name: dict(values) for name, values in base.items()}
+    for name, values in changes.items():
+        merged.setdefault(name, {}).update(values)
+    return merged
+
+
+def scenario_from_tables(data: dict, source_dir: Path = Path("."), where: str = "scenario"):
+    """Validate parsed TOML tables into a :class:`BucketScenario`."""
     unknown = sorted(set(data) - {"run", "bucket", "formation", "bin", "drag"})
     if unknown:
         raise ConfigError(f"{where}: unknown tables {unknown}")

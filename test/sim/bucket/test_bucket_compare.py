@@ -30,10 +30,12 @@ def comparisons(tmp_path_factory):
     base = _micro()
     copy = base.with_changes(bucket={})  # the same bucket, as a second scenario
     narrow = base.with_changes(bucket={"width_m": 0.45})  # 56 % of the width: catches less
-    same = compare_buckets(base, copy, out / "same", seeds=(0, 1, 2), labels=("A", "copy"),
-                           progress=False)  # fmt: skip
-    worse = compare_buckets(base, narrow, out / "worse", seeds=(0, 1, 2),
-                            labels=("A", "narrow"), progress=False)  # fmt: skip
+    same = compare_buckets(
+        base, copy, out / "same", seeds=(0, 1, 2), labels=("A", "copy"), progress=False
+    )
+    worse = compare_buckets(
+        base, narrow, out / "worse", seeds=(0, 1, 2), labels=("A", "narrow"), progress=False
+    )
     return same, worse, out
 
 
