@@ -23,6 +23,7 @@ setup(
         (SHARE, ["package.xml"]),
         (f"{SHARE}/msg", sorted(glob("msg/*.msg"))),
         (f"{SHARE}/scenarios", sorted(glob("scenarios/*.toml"))),
+        (f"{SHARE}/scenarios/bucket", sorted(glob("scenarios/bucket/*.toml"))),
     ],
     # The bundled model, its card and the stereo sample bag live inside the Python package so
     # that the node finds them next to its code in an editable or a colcon install alike.
