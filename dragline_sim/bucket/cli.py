@@ -72,8 +72,8 @@ def _parser() -> argparse.ArgumentParser:
         "findings this model reproduces",
     )
     experiment.add_argument("file", help="experiment TOML, e.g. scenarios/bucket/density.toml")
-    experiment.add_argument("--out", help="run folders (default runs/<experiment name>)")
-    experiment.add_argument("--report", help="report folder (default docs/reports/<name>)")
+    experiment.add_argument("--out", help="run folders (default runs/<file stem>)")
+    experiment.add_argument("--report", help="report folder (default docs/reports/<file stem>)")
     _sweep_options(experiment)
     compare = sub.add_parser(
         "compare",
@@ -126,8 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             figures = run_experiment(
                 spec,
                 base,
-                args.out or f"runs/{spec.name}",
-                args.report or f"docs/reports/{spec.name}",
+                args.out or f"runs/{Path(args.file).stem}",
+                args.report or f"docs/reports/{Path(args.file).stem}",
                 workers=args.workers,
                 threads_per_task=args.threads,
                 scheduler=args.scheduler,

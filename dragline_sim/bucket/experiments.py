@@ -2,7 +2,7 @@
 file: a base scenario plus an ``[experiment]`` table naming the parameter varied::
 
     [experiment]
-    name = "fragmentation"            # fragmentation | density | zones
+    name = "fragmentation"            # fragmentation | density | zones | scaling
     base = "newlands.toml"            # optional: the scenario this file's tables change
     parameter = "formation.size"      # table.field of the base scenario
     values = [ {...}, ... ]           # one run per value (and seed)
@@ -28,7 +28,7 @@ from dragline_sim.bucket.run import read_timeseries, run_from_toml
 from dragline_sim.bucket.scenario import BucketScenario, merged_tables, scenario_from_tables
 from dragline_sim.errors import ConfigError
 
-KINDS = ("fragmentation", "density", "zones")
+KINDS = ("fragmentation", "density", "zones", "scaling")
 
 
 @dataclass(frozen=True)
@@ -309,7 +309,28 @@ def assess_zones(runs: list[dict], base: BucketScenario) -> list[dict]:
     ]
 
 
+def assess_scaling(runs: list[dict], base: BucketScenario) -> list[dict]:
+    """The effect of an affordability setting (coarsening, stiffness scaling) on the payload:
+    each value against the first (the one the other scenarios use). The claim checked is the
+    one the scenarios rely on: it changes the final payload by less than 10 %."""
+    reference = runs[0]["summary"]["payload_t"]
+    findings = []
+    for run in runs[1:]:
+        change = run["summary"]["payload_t"] / reference - 1.0
+        findings.append(
+            _finding(
+                "affordability",
+                f"{runs[0]['label']} instead of {run['label']} changes the payload by < 10 %",
+                f"payload {reference:.1f} t against {run['summary']['payload_t']:.1f} t "
+                f"({change:+.1%})",
+                abs(change) < 0.10,
+            )
+        )
+    return findings
+
+
 ASSESSMENTS = {
+    "scaling": assess_scaling,
     "fragmentation": assess_fragmentation,
     "density": assess_density,
     "zones": assess_zones,
