@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from dragline_sim.bucket import statistics
-from dragline_sim.bucket.run import prepare_bed, run_from_toml
+from dragline_sim.bucket.run import prepare_bed, run_bucket_sweep
 from dragline_sim.bucket.scenario import BucketScenario
 from dragline_sim.errors import ConfigError
 
@@ -52,7 +52,7 @@ def compare_buckets(
 ) -> dict:
     """Run both designs on the same beds for each seed (resumable), compare, write the report
     (``report_dir``, default ``out_dir``): report.md and figures.json. Returns the figures."""
-    from dragline_sim.sweep import Task, run_sweep
+    from dragline_sim.sweep import Task
 
     if a.formation != b.formation or a.drag != b.drag:
         raise ConfigError(
@@ -78,10 +78,10 @@ def compare_buckets(
                 },
             )
         )
-    run_sweep(
-        _bed_task,
+    run_bucket_sweep(
         bed_tasks,
         out_dir / "beds.jsonl",
+        fn=_bed_task,
         scheduler=scheduler,
         workers=workers,
         threads_per_task=threads_per_task,
@@ -103,8 +103,7 @@ def compare_buckets(
                     },
                 )
             )
-    records = run_sweep(
-        run_from_toml,
+    records = run_bucket_sweep(
         tasks,
         out_dir / "results.jsonl",
         scheduler=scheduler,

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from dragline_sim.bucket.run import read_timeseries, run_from_toml
+from dragline_sim.bucket.run import read_timeseries, run_bucket_sweep
 from dragline_sim.bucket.scenario import BucketScenario, merged_tables, scenario_from_tables
 from dragline_sim.errors import ConfigError
 
@@ -100,7 +100,7 @@ def run_experiment(
     scheduler=None,
     progress: bool = True,
 ) -> dict:
-    from dragline_sim.sweep import Task, run_sweep
+    from dragline_sim.sweep import Task
 
     out_dir, report_dir = Path(out_dir), Path(report_dir)
     tasks = []
@@ -117,8 +117,7 @@ def run_experiment(
                     },
                 )
             )
-    records = run_sweep(
-        run_from_toml,
+    records = run_bucket_sweep(
         tasks,
         out_dir / "results.jsonl",
         scheduler=scheduler,

@@ -201,8 +201,9 @@ def run_bucket_fill(
         log(f"run.threads = {scenario.run.threads} > {available} available: using {available}")
         scenario = scenario.with_changes(run={"threads": available})
     shape = bucket_shape(scenario)
+    wall_file = folder / "wall_time.json"  # wall time of earlier segments of a resumed run
     if fresh or not checkpoint.exists():
-        for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):
+        for stale in ("timeseries.csv", "checkpoint.npz", "summary.json", "wall_time.json"):
             (folder / stale).unlink(missing_ok=True)
         for stale in [*folder.glob("particles_*.vtp"), *folder.glob("bucket_*.vtp")]:
             stale.unlink()
@@ -221,6 +222,13 @@ def run_bucket_fill(
         shape.surface.vertices,
     )
     resumed = checkpoint.exists()
+    earlier = json.loads(wall_file.read_text())["wall_time_s"] if wall_file.exists() else 0.0
+
+    def save_checkpoint() -> None:
+        sim.save_checkpoint(checkpoint)
+        elapsed = earlier + time.perf_counter() - started
+        wall_file.write_text(json.dumps({"wall_time_s": elapsed, "step": sim.step_count}))
+
     if resumed:
         sim = Simulation.load_checkpoint(checkpoint, threads=scenario.run.threads)
         truncate_csv_after_step(folder / "timeseries.csv", sim.step_count)
@@ -289,11 +297,12 @@ def run_bucket_fill(
                 if snapshot_steps and sim.step_count % snapshot_steps < measure_steps:
                     snapshot()
                 if checkpoint_steps and sim.step_count % checkpoint_steps < measure_steps:
-                    sim.save_checkpoint(checkpoint)
+                    save_checkpoint()
     finally:
         outputs.csv.close()
-    sim.save_checkpoint(checkpoint)
-    summary = summarize(folder, scenario, shape, bed, sim, time.perf_counter() - started)
+    save_checkpoint()
+    wall = earlier + time.perf_counter() - started
+    summary = summarize(folder, scenario, shape, bed, sim, wall)
     summary["resumed"] = resumed
     summary_file.write_text(json.dumps(summary, indent=2))
     write_summary_markdown(folder / "summary.md", summary)
@@ -401,3 +410,23 @@ def run_from_toml(
     return run_bucket_fill(
         scenario, out_dir, progress=False, log=lambda _msg: None, bed_folder=bed_folder
     )
+
+
+def run_bucket_sweep(tasks, results_path: str | Path, fn=None, **options) -> list[dict]:
+    """:func:`dragline_sim.sweep.run_sweep` over bucket runs (``fn`` default
+    :func:`run_from_toml`). The run folders are the record of what ran (each checks its own
+    scenario and returns a finished run at once), so a results file whose finished tasks were
+    recorded with other parameters (an older scenario format) is set aside as ``.stale`` and
+    rebuilt from them; a run folder of a really different scenario then fails its task with
+    that message."""
+    from dragline_sim.sweep import run_sweep
+
+    fn = fn or run_from_toml
+    results_path = Path(results_path)
+    try:
+        return run_sweep(fn, tasks, results_path, **options)
+    except ConfigError as err:
+        if "already finished" not in str(err):
+            raise
+        results_path.replace(results_path.with_name(results_path.name + ".stale"))
+        return run_sweep(fn, tasks, results_path, **options)

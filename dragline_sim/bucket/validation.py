@@ -122,8 +122,8 @@ def validate(
 ) -> dict:
     """Run the model at the validation densities (finished runs kept and skipped), score it as
     Table 3.6 does, and write ``report_dir``/report.md, figures.json and plots."""
-    from dragline_sim.bucket.run import run_from_toml
-    from dragline_sim.sweep import Task, run_sweep
+    from dragline_sim.bucket.run import run_bucket_sweep
+    from dragline_sim.sweep import Task
 
     out_dir, report_dir = Path(out_dir), Path(report_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -140,8 +140,7 @@ def validate(
             "out_dir": str(out_dir),
         }
         tasks.append(Task(key=scenario.run.name, params=params))
-    records = run_sweep(
-        run_from_toml,
+    records = run_bucket_sweep(
         tasks,
         out_dir / "results.jsonl",
         scheduler=scheduler,
