@@ -257,12 +257,90 @@ def particle_count(spec: FormationSpec, lo, hi) -> int:
     )
 
 
+@dataclass
+class Packing:
+    """A bed deposited by gravity, before its bulk-density calibration. The packing hardly
+    depends on the particle density, so one packing serves every density of a formation
+    (calibration rescales the density and re-settles)."""
+
+    position: np.ndarray  # (N, 3) m
+    velocity: np.ndarray  # (N, 3) m/s
+    radius: np.ndarray  # (N,) m
+    particle_density_kg_per_m3: float
+    steps: int
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez(
+            tmp,
+            position=self.position,
+            velocity=self.velocity,
+            radius=self.radius,
+            particle_density=self.particle_density_kg_per_m3,
+            steps=self.steps,
+        )
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Packing:
+        with np.load(path) as d:
+            return cls(
+                d["position"],
+                d["velocity"],
+                d["radius"],
+                float(d["particle_density"]),
+                int(d["steps"]),
+            )
+
+
+def _criteria(settle_speed_m_per_s: float) -> SettleCriteria:
+    return SettleCriteria(
+        max_speed_m_per_s=settle_speed_m_per_s, check_every=500, min_steps=2000, max_steps=400_000
+    )
+
+
+def deposit(
+    spec: FormationSpec,
+    lo,
+    hi,
+    *,
+    seed: int = 0,
+    settle_speed_m_per_s: float = 0.05,
+    threads: int | None = None,
+    progress: bool = False,
+) -> Packing:
+    """Rain the formation's particles into the bin [lo, hi] and let them settle under gravity,
+    at the spec's first particle density (rho_b / (1 - porosity))."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    radii = spec.distribution().sample(particle_count(spec, lo, hi), rng)
+    density = spec.initial_particle_density
+    sim = deposit_by_gravity(
+        radii,
+        lo,
+        hi,
+        density,
+        spec.ball_model(),
+        rng=rng,
+        criteria=_criteria(settle_speed_m_per_s),
+        threads=threads,
+        progress=progress,
+    )
+    return Packing(
+        sim.position.copy(), sim.velocity.copy(), sim.radius.copy(), density, sim.step_count
+    )
+
+
 def build_bed(
     spec: FormationSpec,
     lo,
     hi,
     *,
     seed: int = 0,
+    packing: Packing | None = None,
     calibration_region_m: float = 1.0,
     tolerance: float = 0.02,
     max_iterations: int = 5,
@@ -271,31 +349,36 @@ def build_bed(
     progress: bool = False,
     log=None,
 ) -> Bed:
-    """Deposit the formation into the bin [lo, hi] by gravity, then calibrate its bulk density.
+    """Deposit the formation into the bin [lo, hi] by gravity (or start from ``packing``, a
+    deposit of the same particles), then calibrate its bulk density.
 
     Raises ConfigError when the density does not come within ``tolerance`` in
     ``max_iterations`` measurements.
     """
-    rng = np.random.default_rng(seed)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    n = particle_count(spec, lo, hi)
-    radii = spec.distribution().sample(n, rng)
-    density = spec.initial_particle_density
-    criteria = SettleCriteria(
-        max_speed_m_per_s=settle_speed_m_per_s, check_every=500, min_steps=2000, max_steps=400_000
-    )
-    sim = deposit_by_gravity(
+    if packing is None:
+        packing = deposit(
+            spec,
+            lo,
+            hi,
+            seed=seed,
+            settle_speed_m_per_s=settle_speed_m_per_s,
+            threads=threads,
+            progress=progress,
+        )
+    criteria = _criteria(settle_speed_m_per_s)
+    density = packing.particle_density_kg_per_m3
+    radii = packing.radius
+    sim = Simulation(
+        packing.position,
         radii,
-        lo,
-        hi,
         density,
-        spec.ball_model(),
-        rng=rng,
-        criteria=criteria,
+        ball_model=spec.ball_model(),
+        velocity=packing.velocity,
+        planes=box_walls(lo, hi),
         threads=threads,
-        progress=progress,
     )
-    steps = sim.step_count
+    steps = packing.steps
     history: list[CalibrationStep] = []
     target = spec.bulk_density_kg_per_m3
     for iteration in range(max_iterations):

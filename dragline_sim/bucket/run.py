@@ -19,6 +19,7 @@ in the same folder is an error unless ``fresh``.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import time
@@ -27,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.bucket.drag import DragPath, drag_path
-from dragline_sim.bucket.formation import Bed, build_bed
+from dragline_sim.bucket.formation import Bed, Packing, build_bed, deposit
 from dragline_sim.bucket.measure import COLUMNS, BucketState, measure
 from dragline_sim.bucket.scenario import BucketScenario, parse_scenario
 from dragline_sim.bucket.shapes import BucketShape, bucket_shape
@@ -43,6 +44,18 @@ def bin_box(scenario: BucketScenario, shape: BucketShape):
     return scenario.bin.box(shape.length_m, shape.width_m, shape.height_m)
 
 
+def with_available_threads(scenario: BucketScenario, log=print) -> BucketScenario:
+    """The scenario with run.threads capped at the Numba threads this process has (a machine,
+    or NUMBA_NUM_THREADS, with fewer)."""
+    import numba
+
+    available = numba.config.NUMBA_NUM_THREADS
+    if scenario.run.threads <= available:
+        return scenario
+    log(f"run.threads = {scenario.run.threads} > {available} available: using {available}")
+    return scenario.with_changes(run={"threads": available})
+
+
 def prepare_bed(
     scenario: BucketScenario,
     folder: Path,
@@ -55,6 +68,7 @@ def prepare_bed(
     a shared bed of a comparison), else deposited, calibrated and saved there."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    scenario = with_available_threads(scenario, log)
     key = json.dumps(scenario.bed_key(), sort_keys=True)
     bed_file, key_file = folder / "bed.npz", folder / "bed.json"
     if bed_file.exists() and key_file.exists():
@@ -68,11 +82,25 @@ def prepare_bed(
     shape = bucket_shape(scenario)
     lo, hi = bin_box(scenario, shape)
     started = time.perf_counter()
+    packing_file = packing_path(scenario, folder.parent / "packings")
+    if packing_file.exists():
+        packing = Packing.load(packing_file)
+    else:
+        packing = deposit(
+            scenario.formation,
+            lo,
+            hi,
+            seed=scenario.run.seed,
+            threads=scenario.run.threads,
+            progress=progress,
+        )
+        packing.save(packing_file)
     bed = build_bed(
         scenario.formation,
         lo,
         hi,
         seed=scenario.run.seed,
+        packing=packing,
         calibration_region_m=scenario.calibration_region_m,
         threads=scenario.run.threads,
         progress=progress,
@@ -85,6 +113,17 @@ def prepare_bed(
     bed.save(bed_file)
     key_file.write_text(key)
     return bed
+
+
+def packing_path(scenario: BucketScenario, folder: Path) -> Path:
+    """Where the gravity deposit of a scenario's bed is kept: one per formation (up to its
+    bulk density, which the calibration sets), bin, bucket size and seed, shared by the run
+    folders beside it (e.g. the six densities of the validation)."""
+    key = scenario.bed_key()
+    key["formation"] = {k: v for k, v in key["formation"].items() if k != "bulk_density_kg_per_m3"}
+    key.pop("calibration_region_m")
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return Path(folder) / f"packing_seed{scenario.run.seed}_{digest}.npz"
 
 
 def build_simulation(scenario: BucketScenario, bed: Bed, shape: BucketShape, path: DragPath):
@@ -194,12 +233,7 @@ def run_bucket_fill(
         if summary_file.exists():
             return json.loads(summary_file.read_text())
     started = time.perf_counter()
-    import numba
-
-    available = numba.config.NUMBA_NUM_THREADS
-    if scenario.run.threads > available:  # a machine (or NUMBA_NUM_THREADS) with fewer threads
-        log(f"run.threads = {scenario.run.threads} > {available} available: using {available}")
-        scenario = scenario.with_changes(run={"threads": available})
+    scenario = with_available_threads(scenario, log)
     shape = bucket_shape(scenario)
     wall_file = folder / "wall_time.json"  # wall time of earlier segments of a resumed run
     if fresh or not checkpoint.exists():
