@@ -44,6 +44,18 @@ def bin_box(scenario: BucketScenario, shape: BucketShape):
     return scenario.bin.box(shape.length_m, shape.width_m, shape.height_m)
 
 
+def _logging_to(path: Path, log):
+    """A log function that also appends time-stamped lines to ``path`` (the run's run.log, so
+    that a run inside a quiet sweep can be followed)."""
+
+    def both(message: str) -> None:
+        with path.open("a") as f:
+            f.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {message}\n")
+        log(message)
+
+    return both
+
+
 def with_available_threads(scenario: BucketScenario, log=print) -> BucketScenario:
     """The scenario with run.threads capped at the Numba threads this process has (a machine,
     or NUMBA_NUM_THREADS, with fewer)."""
@@ -221,6 +233,7 @@ def run_bucket_fill(
     one (a bucket comparison) drag through the same bed."""
     folder = Path(out_dir) / scenario.run.name
     folder.mkdir(parents=True, exist_ok=True)
+    log = _logging_to(folder / "run.log", log)
     saved = folder / "scenario.toml"
     summary_file = folder / "summary.json"
     checkpoint = folder / "checkpoint.npz"
@@ -262,6 +275,10 @@ def run_bucket_fill(
         sim.save_checkpoint(checkpoint)
         elapsed = earlier + time.perf_counter() - started
         wall_file.write_text(json.dumps({"wall_time_s": elapsed, "step": sim.step_count}))
+        log(
+            f"checkpoint at t = {sim.time:.2f} of {path.end_time_s:.2f} s, drag "
+            f"{path.drag_distance(sim.time):.1f} m, {elapsed:.0f} s of wall time"
+        )
 
     if resumed:
         sim = Simulation.load_checkpoint(checkpoint, threads=scenario.run.threads)

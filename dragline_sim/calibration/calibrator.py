@@ -1,0 +1,354 @@
+"""The trained calibration model: properties in, DEM micro-parameters out; saved and loaded.
+
+:func:`train_calibration_model` builds the ten thesis features of a triaxial dataset, holds out
+20 % of the rows and fits, per target (E*, mu and, beyond the thesis, which fixed k* = 1, k*),
+the tuned XGBoost regressor and the polynomial baseline (:mod:`.models`). E* is learnt in GPa,
+as in the thesis, so that Table 3.1's ``gamma`` keeps its scale; predictions come back in Pa.
+
+A saved model is a folder: one XGBoost JSON file per target (``<target>.xgboost.json``) and
+``calibration_model.json`` with the feature names and units, the target units, the polynomial
+weights, the hyper-parameters, the held-out metrics, the dataset's size and SHA-256 and the code
+version. :func:`load_calibration_model` reads it back for the CLI.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import sklearn
+import xgboost
+from numpy.typing import ArrayLike
+from xgboost import XGBRegressor
+
+from dragline_sim.calibration.dataset import (
+    COLUMN_UNITS,
+    TARGETS,
+    CalibrationDataset,
+    dataset_digest,
+)
+from dragline_sim.calibration.errors import CalibrationDataError, CalibrationModelFileError
+from dragline_sim.calibration.features import (
+    FEATURE_NAMES,
+    FEATURE_NAMES_WITHOUT_RESILIENT,
+    FEATURE_UNITS,
+    PA_PER_GPA,
+    FeatureMatrix,
+    dataset_features,
+    features_from_si,
+)
+from dragline_sim.calibration.models import (
+    PolynomialModel,
+    SearchSettings,
+    TargetFit,
+    TargetMetrics,
+    duplicate_groups,
+    fit_target,
+    train_test_indices,
+)
+
+__all__ = [
+    "MODEL_FILE",
+    "TARGET_MODEL_UNITS",
+    "CalibrationModel",
+    "CalibrationTraining",
+    "code_version",
+    "load_calibration_model",
+    "save_calibration_model",
+    "train_calibration_model",
+]
+
+MODEL_FILE = "calibration_model.json"
+FORMAT = "dragline-calibration-model"
+FORMAT_VERSION = 1
+# Unit each target is learnt in, and the factor that takes it to SI.
+TARGET_MODEL_UNITS = MappingProxyType(
+    {
+        "effective_modulus": ("GPa", PA_PER_GPA),
+        "friction": ("1", 1.0),
+        "stiffness_ratio": ("1", 1.0),
+    }
+)
+_PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
+
+
+@dataclass(frozen=True)
+class CalibrationModel:
+    """Predicts E* (Pa), mu and k* from formation properties (SI, positive nu).
+
+    Attributes:
+        feature_names: the columns the regressors take (:mod:`.features`).
+        xgboost: the fitted regressor per target, in its model unit (:data:`TARGET_MODEL_UNITS`).
+        polynomial: the baseline per target, same units.
+        metadata: what ``calibration_model.json`` records (metrics, parameters, versions).
+    """
+
+    feature_names: tuple[str, ...]
+    xgboost: Mapping[str, XGBRegressor]
+    polynomial: Mapping[str, PolynomialModel]
+    metadata: Mapping[str, Any]
+
+    @property
+    def targets(self) -> tuple[str, ...]:
+        return tuple(self.xgboost)
+
+    def features(self, properties: Mapping[str, ArrayLike]) -> FeatureMatrix:
+        """The feature matrix of ``properties`` (keys ``youngs_modulus`` [Pa],
+        ``resilient_modulus`` [Pa], ``poisson_ratio`` [positive nu], ``friction_coefficient``)."""
+        needed = [p for p in _PROPERTIES if p != "resilient_modulus" or self._uses_resilient]
+        missing = [p for p in needed if p not in properties]
+        if missing:
+            raise CalibrationDataError(f"properties lack {missing}; give {needed} in SI units")
+        matrix = features_from_si(
+            properties["youngs_modulus"],
+            properties["poisson_ratio"],
+            properties["friction_coefficient"],
+            resilient_modulus=properties["resilient_modulus"] if self._uses_resilient else None,
+        )
+        if matrix.names != self.feature_names:
+            raise CalibrationModelFileError(
+                f"model features {self.feature_names} differ from this code's {matrix.names}"
+            )
+        return matrix
+
+    def predict(self, properties: Mapping[str, ArrayLike]) -> dict[str, float | np.ndarray]:
+        """XGBoost predictions ``{effective_modulus [Pa], friction, stiffness_ratio}``.
+
+        Scalars in give floats out; arrays of shape (n,) give arrays of shape (n,).
+        """
+        return self._predict(properties, {t: m.predict for t, m in self.xgboost.items()})
+
+    def predict_polynomial(self, properties: Mapping[str, ArrayLike]) -> dict[str, Any]:
+        """The polynomial baseline's predictions, as :meth:`predict`."""
+        return self._predict(properties, {t: m.predict for t, m in self.polynomial.items()})
+
+    @property
+    def _uses_resilient(self) -> bool:
+        return "res_modulus_gpa" in self.feature_names
+
+    def _predict(self, properties: Mapping[str, ArrayLike], predictors: dict) -> dict[str, Any]:
+        x = self.features(properties).values
+        scalar = all(np.ndim(properties[p]) == 0 for p in _PROPERTIES if p in properties)
+        out: dict[str, Any] = {}
+        for target, predict in predictors.items():
+            values = np.asarray(predict(x), dtype=np.float64) * TARGET_MODEL_UNITS[target][1]
+            out[target] = float(values[0]) if scalar else values
+        return out
+
+
+@dataclass(frozen=True)
+class CalibrationTraining:
+    """A trained model with what its evaluation plots need.
+
+    Attributes:
+        model: the calibration model.
+        features: the dataset's feature matrix, shape (n, 10).
+        targets: each target in its model unit, shape (n,).
+        train_index, test_index: the 80/20 split of the rows.
+        fits: per target, both regressors and their held-out predictions (model units).
+        settings: the search settings used.
+    """
+
+    model: CalibrationModel
+    features: FeatureMatrix
+    targets: Mapping[str, np.ndarray]
+    train_index: np.ndarray
+    test_index: np.ndarray
+    fits: Mapping[str, TargetFit]
+    settings: SearchSettings
+
+
+def train_calibration_model(
+    dataset: CalibrationDataset,
+    settings: SearchSettings | None = None,
+    code: str | None = None,
+) -> CalibrationTraining:
+    """Fit and evaluate the calibration model on a triaxial dataset (see module docstring).
+
+    Args:
+        dataset: the triaxial results, SI units.
+        settings: search and split settings; the thesis's by default (200 x 10-fold, 80/20).
+        code: code version to record; :func:`code_version` by default.
+    """
+    settings = settings or SearchSettings()
+    matrix = dataset_features(dataset)
+    groups = duplicate_groups(matrix.values)
+    train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
+    targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS}
+    fits = {
+        t: fit_target(matrix.values, y, train, test, settings, groups) for t, y in targets.items()
+    }
+    meta = {
+        "feature_units": {n: FEATURE_UNITS[n] for n in matrix.names},
+        "property_units": {p: COLUMN_UNITS[p] for p in _PROPERTIES},
+        "dataset": {
+            "rows": dataset.rows,
+            "sha256": dataset_digest(dataset),
+            "source": dataset.source,
+            "train_rows": int(len(train)),
+            "test_rows": int(len(test)),
+        },
+        "search": {
+            "n_iter": settings.n_iter,
+            "cv_folds": settings.cv_folds,
+            "test_fraction": settings.test_fraction,
+            "seed": settings.seed,
+            "ranges": {k: list(v) for k, v in settings.ranges.items()},
+        },
+        "targets": {t: _target_record(t, fit) for t, fit in fits.items()},
+        **_versions(code),
+    }
+    model = CalibrationModel(
+        feature_names=matrix.names,
+        xgboost={t: fit.xgboost.estimator for t, fit in fits.items()},
+        polynomial={t: fit.polynomial for t, fit in fits.items()},
+        metadata=meta,
+    )
+    return CalibrationTraining(model, matrix, targets, train, test, fits, settings)
+
+
+def _metrics_record(m: TargetMetrics, scale: float) -> dict[str, float | None]:
+    return {"rmse": m.rmse * scale, "r2": None if math.isnan(m.r2) else m.r2, "n": m.n}
+
+
+def _target_record(target: str, fit: TargetFit) -> dict[str, Any]:
+    unit, scale = TARGET_MODEL_UNITS[target]
+    return {
+        "unit": COLUMN_UNITS[target],
+        "model_unit": unit,
+        "model_unit_to_si": scale,
+        "xgboost_file": f"{target}.xgboost.json",
+        "hyper_parameters": dict(fit.xgboost.params),
+        "cv_rmse": fit.xgboost.cv_rmse * scale,
+        "polynomial": {
+            "intercept": fit.polynomial.intercept,
+            "coefficients": list(fit.polynomial.coefficients),
+        },
+        "test": {
+            "xgboost": _metrics_record(fit.xgboost_metrics, scale),
+            "polynomial": _metrics_record(fit.polynomial_metrics, scale),
+        },
+    }
+
+
+def code_version() -> str:
+    """``<package version>+g<commit>`` from the install metadata and the checkout's git HEAD."""
+    try:
+        version = importlib_metadata.version("dragline_perception")
+    except importlib_metadata.PackageNotFoundError:
+        version = "unknown"
+    commit = _git_head(Path(__file__).resolve())
+    return f"{version}+g{commit[:12]}" if commit else version
+
+
+def _git_head(start: Path) -> str | None:
+    """The commit of the git checkout above ``start``, read from its files (no git process)."""
+    for folder in start.parents:
+        head = folder / ".git" / "HEAD"
+        if not head.is_file():
+            continue
+        text = head.read_text().strip()
+        if not text.startswith("ref: "):
+            return text
+        ref = text[5:]
+        ref_file = folder / ".git" / ref
+        if ref_file.is_file():
+            return ref_file.read_text().strip()
+        packed = folder / ".git" / "packed-refs"
+        if packed.is_file():
+            for line in packed.read_text().splitlines():
+                if line.endswith(" " + ref):
+                    return line.split()[0]
+        return None
+    return None
+
+
+def _versions(code: str | None) -> dict[str, str]:
+    return {
+        "code_version": code if code is not None else code_version(),
+        "xgboost_version": xgboost.__version__,
+        "sklearn_version": sklearn.__version__,
+    }
+
+
+def save_calibration_model(model: CalibrationModel, folder: str | Path) -> Path:
+    """Write ``model`` into ``folder`` (created); returns the ``calibration_model.json`` path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    record = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "feature_names": list(model.feature_names),
+        **{k: v for k, v in model.metadata.items() if k not in ("format", "format_version")},
+    }
+    targets = dict(record.get("targets", {}))
+    for target, regressor in model.xgboost.items():
+        poly = model.polynomial[target]
+        entry = dict(targets.get(target, {}))
+        entry |= {
+            "unit": COLUMN_UNITS[target],
+            "model_unit": TARGET_MODEL_UNITS[target][0],
+            "model_unit_to_si": TARGET_MODEL_UNITS[target][1],
+            "xgboost_file": f"{target}.xgboost.json",
+            "polynomial": {"intercept": poly.intercept, "coefficients": list(poly.coefficients)},
+        }
+        regressor.save_model(folder / entry["xgboost_file"])
+        targets[target] = entry
+    record["targets"] = targets
+    path = folder / MODEL_FILE
+    path.write_text(json.dumps(record, indent=2, sort_keys=False) + "\n")
+    return path
+
+
+def load_calibration_model(folder: str | Path) -> CalibrationModel:
+    """Read a model written by :func:`save_calibration_model`.
+
+    Raises:
+        CalibrationModelFileError: the folder lacks ``calibration_model.json`` or a regressor
+            file, the JSON is malformed, or it is of another format or feature set.
+    """
+    folder = Path(folder)
+    path = folder / MODEL_FILE
+    try:
+        record = json.loads(path.read_text())
+    except OSError as err:
+        raise CalibrationModelFileError(
+            f"no calibration model at {folder}: {path.name} cannot be read ({err})"
+        ) from err
+    except json.JSONDecodeError as err:
+        raise CalibrationModelFileError(f"{path} is not valid JSON: {err}") from err
+    if record.get("format") != FORMAT or record.get("format_version") != FORMAT_VERSION:
+        raise CalibrationModelFileError(
+            f"{path} is not a {FORMAT} v{FORMAT_VERSION} file (format "
+            f"{record.get('format')!r} v{record.get('format_version')!r})"
+        )
+    names = tuple(record.get("feature_names", ()))
+    if names not in (FEATURE_NAMES, FEATURE_NAMES_WITHOUT_RESILIENT):
+        raise CalibrationModelFileError(f"{path} has unknown feature names {names}")
+    xgb_models, polynomials = {}, {}
+    for target, entry in record.get("targets", {}).items():
+        if target not in TARGET_MODEL_UNITS:
+            raise CalibrationModelFileError(f"{path} has an unknown target {target!r}")
+        try:
+            regressor = XGBRegressor()
+            regressor.load_model(folder / entry["xgboost_file"])
+            poly = entry["polynomial"]
+            polynomials[target] = PolynomialModel(
+                float(poly["intercept"]), tuple(float(c) for c in poly["coefficients"])
+            )
+        except (KeyError, TypeError, ValueError, xgboost.core.XGBoostError) as err:
+            raise CalibrationModelFileError(
+                f"{path}: target {target!r} cannot be loaded ({err}); re-save the model"
+            ) from err
+        xgb_models[target] = regressor
+    if not xgb_models:
+        raise CalibrationModelFileError(f"{path} lists no targets")
+    meta = {k: v for k, v in record.items() if k != "feature_names"}
+    return CalibrationModel(names, xgb_models, polynomials, meta)

@@ -1,0 +1,278 @@
+"""The two regressors of thesis 3.2.4 for one target: tuned XGBoost and the polynomial baseline.
+
+* XGBoost (:func:`tune_xgboost`): ``xgboost.XGBRegressor`` tuned by a cross-validated random
+  search (sklearn ``RandomizedSearchCV``; the thesis: 200 combinations, ten folds) over the seven
+  hyper-parameters of Table 3.1, drawn from R caret's ``xgbTree`` ranges
+  (:data:`~dragline_sim.calibration.reference.CARET_XGBTREE_RANGES`, which hold every value of
+  Appendix A). The best combination is refitted on all training rows.
+* Polynomial regression (:func:`fit_polynomial`), eqs. 3.30-3.31: a model linear in the feature
+  set, ``w^T x + b``, whose features already hold the squares and the product term (Table 3.2 has
+  one weight per feature and an intercept, no further powers), fitted for the least-squares loss
+  of eq. 3.30. The thesis minimised it by stochastic gradient descent (eq. 3.31); ordinary least
+  squares reaches that loss's minimum directly.
+
+Rows are split 80/20 (:func:`train_test_indices`); identical predictor rows are kept on one side of
+every split (:func:`duplicate_groups`), so a duplicated test cannot leak into training.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+from scipy import stats
+from sklearn.linear_model import LinearRegression
+from sklearn.model_selection import GroupKFold, GroupShuffleSplit, RandomizedSearchCV
+from xgboost import XGBRegressor
+
+from dragline_sim.calibration.errors import CalibrationDataError
+from dragline_sim.calibration.reference import CARET_XGBTREE_RANGES
+
+__all__ = [
+    "THESIS_TO_SKLEARN",
+    "PolynomialModel",
+    "SearchSettings",
+    "TargetFit",
+    "TargetMetrics",
+    "TunedXGBoost",
+    "duplicate_groups",
+    "fit_polynomial",
+    "fit_target",
+    "make_xgboost",
+    "r2_score",
+    "rmse",
+    "score",
+    "search_space",
+    "train_test_indices",
+    "tune_xgboost",
+]
+
+# Table 3.1's (R) names -> XGBRegressor's.
+THESIS_TO_SKLEARN = MappingProxyType(
+    {
+        "eta": "learning_rate",
+        "max_depth": "max_depth",
+        "gamma": "gamma",
+        "colsample_bytree": "colsample_bytree",
+        "min_child_weight": "min_child_weight",
+        "subsample": "subsample",
+        "nrounds": "n_estimators",
+    }
+)
+_INTEGER = {"max_depth", "min_child_weight", "nrounds"}
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How the XGBoost hyper-parameters are searched and the rows split.
+
+    Attributes:
+        n_iter: combinations drawn (thesis: 200).
+        cv_folds: folds of the cross-validation that scores each combination (thesis: 10).
+        test_fraction: share of rows held out for evaluation (thesis: 0.2).
+        seed: seeds the split, the folds, the draws and XGBoost's row/column sampling.
+        n_jobs: threads of each XGBoost fit; the search itself runs serially.
+        ranges: (low, high) per Table 3.1 name; integers inclusive.
+    """
+
+    n_iter: int = 200
+    cv_folds: int = 10
+    test_fraction: float = 0.2
+    seed: int = 0
+    n_jobs: int = 1
+    ranges: Mapping[str, tuple[float, float]] = field(default_factory=lambda: CARET_XGBTREE_RANGES)
+
+    def __post_init__(self) -> None:
+        if self.n_iter < 1 or self.cv_folds < 2 or self.n_jobs < 1:
+            raise CalibrationDataError(
+                f"need n_iter >= 1, cv_folds >= 2, n_jobs >= 1; got {self.n_iter}, "
+                f"{self.cv_folds}, {self.n_jobs}"
+            )
+        if not 0.0 < self.test_fraction < 1.0:
+            raise CalibrationDataError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
+        unknown = set(self.ranges) ^ set(THESIS_TO_SKLEARN)
+        if unknown:
+            raise CalibrationDataError(
+                f"ranges must name exactly {sorted(THESIS_TO_SKLEARN)}; differs in {unknown}"
+            )
+
+
+@dataclass(frozen=True)
+class TargetMetrics:
+    """Held-out scores: ``rmse`` in the target's model unit, ``r2`` (NaN for a constant target)."""
+
+    rmse: float
+    r2: float
+    n: int
+
+
+@dataclass(frozen=True)
+class PolynomialModel:
+    """``y = intercept + features @ coefficients`` (eq. 3.30's ``w^T x + b``)."""
+
+    intercept: float
+    coefficients: tuple[float, ...]
+
+    def predict(self, features: np.ndarray) -> np.ndarray:
+        return np.asarray(features, dtype=np.float64) @ np.asarray(self.coefficients) + (
+            self.intercept
+        )
+
+
+@dataclass(frozen=True)
+class TunedXGBoost:
+    """The refitted best regressor, its Table 3.1 parameters and its mean cross-validated RMSE."""
+
+    estimator: XGBRegressor
+    params: Mapping[str, float]
+    cv_rmse: float
+
+
+@dataclass(frozen=True)
+class TargetFit:
+    """Both regressors of one target, with their held-out predictions and scores.
+
+    Attributes:
+        xgboost: the tuned regressor, fitted on the training rows.
+        polynomial: the baseline, fitted on the same rows.
+        test_index: rows of the feature matrix held out.
+        actual, xgboost_predicted, polynomial_predicted: target and predictions on those rows.
+        xgboost_metrics, polynomial_metrics: held-out RMSE and R^2.
+    """
+
+    xgboost: TunedXGBoost
+    polynomial: PolynomialModel
+    test_index: np.ndarray
+    actual: np.ndarray
+    xgboost_predicted: np.ndarray
+    polynomial_predicted: np.ndarray
+    xgboost_metrics: TargetMetrics
+    polynomial_metrics: TargetMetrics
+
+
+def rmse(actual: np.ndarray, predicted: np.ndarray) -> float:
+    """Root-mean-square error."""
+    d = np.asarray(predicted, dtype=np.float64) - np.asarray(actual, dtype=np.float64)
+    return float(np.sqrt(np.mean(d**2)))
+
+
+def r2_score(actual: np.ndarray, predicted: np.ndarray) -> float:
+    """Coefficient of determination ``1 - SS_res / SS_tot``; NaN when ``actual`` is constant."""
+    y = np.asarray(actual, dtype=np.float64)
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    if ss_tot == 0.0:
+        return float("nan")
+    return 1.0 - float(np.sum((y - np.asarray(predicted, dtype=np.float64)) ** 2)) / ss_tot
+
+
+def score(actual: np.ndarray, predicted: np.ndarray) -> TargetMetrics:
+    return TargetMetrics(rmse(actual, predicted), r2_score(actual, predicted), int(len(actual)))
+
+
+def duplicate_groups(features: np.ndarray) -> np.ndarray:
+    """One group id per row; rows with identical features share one. Shape (n,), int."""
+    _, inverse = np.unique(np.asarray(features), axis=0, return_inverse=True)
+    return inverse.reshape(-1)
+
+
+def train_test_indices(
+    groups: np.ndarray, test_fraction: float, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted (train, test) row indices; ``test_fraction`` of the groups go to test."""
+    splitter = GroupShuffleSplit(n_splits=1, test_size=test_fraction, random_state=seed)
+    train, test = next(splitter.split(np.zeros(len(groups)), groups=groups))
+    return np.sort(train), np.sort(test)
+
+
+def search_space(ranges: Mapping[str, tuple[float, float]]) -> dict:
+    """scipy distributions per XGBRegressor parameter: uniform, or integers inclusive."""
+    space = {}
+    for name, (low, high) in ranges.items():
+        if name in _INTEGER:
+            space[THESIS_TO_SKLEARN[name]] = stats.randint(int(low), int(high) + 1)
+        else:
+            space[THESIS_TO_SKLEARN[name]] = stats.uniform(low, high - low)
+    return space
+
+
+def make_xgboost(settings: SearchSettings, **params) -> XGBRegressor:
+    """An unfitted squared-error XGBRegressor with the settings' threads and seed."""
+    return XGBRegressor(
+        objective="reg:squarederror",
+        tree_method="hist",
+        n_jobs=settings.n_jobs,
+        random_state=settings.seed,
+        verbosity=0,
+        **params,
+    )
+
+
+def tune_xgboost(
+    features: np.ndarray, target: np.ndarray, settings: SearchSettings, groups: np.ndarray
+) -> TunedXGBoost:
+    """Random search with grouped k-fold CV scored by RMSE; the best is refitted on all rows.
+
+    A constant target (the thesis's k* = 1) needs no search: one tree gives back the constant.
+    """
+    x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    if np.ptp(y) == 0.0:
+        return TunedXGBoost(make_xgboost(settings, n_estimators=1).fit(x, y), {}, 0.0)
+    if len(np.unique(groups)) < settings.cv_folds:
+        raise CalibrationDataError(
+            f"{len(np.unique(groups))} distinct training rows cannot make {settings.cv_folds} "
+            "folds: lower cv_folds or add rows"
+        )
+    search = RandomizedSearchCV(
+        make_xgboost(settings),
+        search_space(settings.ranges),
+        n_iter=settings.n_iter,
+        scoring="neg_root_mean_squared_error",
+        cv=GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed),
+        refit=True,
+        n_jobs=1,
+        random_state=settings.seed,
+    )
+    search.fit(x, y, groups=groups)
+    sklearn_to_thesis = {v: k for k, v in THESIS_TO_SKLEARN.items()}
+    params = {
+        sklearn_to_thesis[k]: (int(v) if sklearn_to_thesis[k] in _INTEGER else float(v))
+        for k, v in search.best_params_.items()
+    }
+    return TunedXGBoost(search.best_estimator_, params, float(-search.best_score_))
+
+
+def fit_polynomial(features: np.ndarray, target: np.ndarray) -> PolynomialModel:
+    """Least-squares fit of eq. 3.30 (sklearn ``LinearRegression``, with intercept)."""
+    fitted = LinearRegression().fit(np.asarray(features, dtype=np.float64), target)
+    return PolynomialModel(float(fitted.intercept_), tuple(float(c) for c in fitted.coef_))
+
+
+def fit_target(
+    features: np.ndarray,
+    target: np.ndarray,
+    train: np.ndarray,
+    test: np.ndarray,
+    settings: SearchSettings,
+    groups: np.ndarray | None = None,
+) -> TargetFit:
+    """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows."""
+    x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    if x.ndim != 2 or y.shape != (x.shape[0],):
+        raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
+    groups = duplicate_groups(x) if groups is None else groups
+    tuned = tune_xgboost(x[train], y[train], settings, groups[train])
+    polynomial = fit_polynomial(x[train], y[train])
+    xgb_predicted = tuned.estimator.predict(x[test]).astype(np.float64)
+    poly_predicted = polynomial.predict(x[test])
+    return TargetFit(
+        xgboost=tuned,
+        polynomial=polynomial,
+        test_index=np.asarray(test),
+        actual=y[test],
+        xgboost_predicted=xgb_predicted,
+        polynomial_predicted=poly_predicted,
+        xgboost_metrics=score(y[test], xgb_predicted),
+        polynomial_metrics=score(y[test], poly_predicted),
+    )

@@ -1,0 +1,228 @@
+"""Every choice of the virtual triaxial test in one frozen dataclass, :class:`TriaxialSettings`.
+
+The thesis (3.2.2) fixes the specimen (a 38 mm x 38 mm x 76 mm box), the confining pressures
+(1, 2 and 3 MPa) and the quantities recorded; it leaves the rest to PFC's FISHTank defaults,
+which are not printed. Each such choice is a field here, with its reason; a sweep passes
+overrides as plain JSON values (:meth:`TriaxialSettings.from_mapping` refuses unknown names).
+
+Units are SI: metres, pascals, kilograms, seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from dragline_sim.dem import size_distribution
+from dragline_sim.errors import ConfigError
+
+__all__ = ["QUASI_STATIC_INERTIAL_NUMBER", "TriaxialSettings"]
+
+#: Inertial number below which a granular flow counts as quasi-static (GDR MiDi 2004,
+#: da Cruz et al. 2005): I = strain rate x mean diameter x sqrt(density / pressure).
+QUASI_STATIC_INERTIAL_NUMBER = 1e-3
+
+
+def _default_size_distribution() -> dict[str, Any]:
+    return {"kind": "uniform", "r_min_m": 1.0, "r_max_m": 1.5}
+
+
+@dataclass(frozen=True)
+class TriaxialSettings:
+    """How a specimen is made, consolidated, sheared and read (all SI).
+
+    Specimen (thesis 3.2.2; generation by radius expansion, as PFC's FISHTank does):
+        width_m, height_m: the box, 38 mm x 38 mm x 76 mm as in the thesis.
+        particle_count: spheres in the specimen. 1,000 gives a peak and a post-peak branch
+            that repeat within a few per cent between seeds at about 10 to 40 s a test on one
+            thread (docs in ``dragline_sim.triaxial``); CI tests use a few hundred.
+        size_distribution: a ``dragline_sim.dem.size_distribution.from_config`` table; only
+            its *shape* matters, the radii are scaled as a whole to reach ``porosity`` in the
+            box. Default: radius uniform by number over [r, 1.5 r], enough spread to avoid
+            crystallisation of a monodisperse packing.
+        porosity: void fraction the radius expansion aims at. The default 0.36 lies below
+            what frictionless spheres jam at in a box of this aspect (about 0.39-0.40, walls
+            included), so the expansion ends jammed; consolidation then sets the porosity the
+            test starts from (reported).
+        particle_density_kg_per_m3: grain density; 2650 (quartz, mudstone grains). It is not
+            scaled: at a fixed inertial number the step count of a test does not depend on
+            the density (density scaling lengthens the time step and shortens the allowed
+            strain rate by the same factor sqrt(rho)).
+        packing_friction: contact friction while the specimen is expanded and consolidated;
+            0 (frictionless) gives the densest specimen, which shows a peak. The test's own
+            friction is switched on after consolidation; with 0 here no spring force is lost
+            at the switch (there are no shear springs).
+
+    Loading (thesis 3.2.2: isotropic pressure on all six walls, then the axial walls move at
+    a constant strain rate while the four lateral walls hold p_c):
+        inertial_number: the inertial number the axial strain rate is chosen for at p_c,
+            strain_rate = I sqrt(p_c / rho) / d_mean (d_mean the number-mean diameter); the
+            measured I (with the current mean stress, never below p_c) is reported and
+            stays below. 2.5e-4: four times below the quasi-static limit 1e-3; the peak
+            deviator changed by less than 2 % between 5e-4 and 1.25e-4 (measured).
+        strain_rate_per_s: an explicit axial strain rate (1/s) in place of the one from
+            ``inertial_number``; ``None`` to use that.
+        max_axial_strain: the test stops here at the latest (0.10, 10 % axial strain).
+        post_peak_drop, post_peak_strain: the test stops earlier, once the (smoothed)
+            deviator has fallen by ``post_peak_drop`` (a fraction) below its peak *and* the
+            axial strain is at least ``post_peak_strain`` beyond the peak's.
+        record_strain_interval: axial strain between records (the thesis recorded every
+            0.1 mm, 1.3e-3 strain; finer here so that the initial modulus range holds many
+            points also for stiff contacts).
+        time_step_safety: time step as a fraction of sqrt(m/k) for the stiffest (ball-wall)
+            contact; 0.2 is well inside the stability limit of velocity Verlet with about six
+            contacts a particle (about 0.5 with rotation), the engine's default 0.1 being
+            twice as cautious as needed with local damping.
+        local_damping: PFC's local (non-viscous) damping of the unbalanced force, 0.7 as PFC
+            uses for quasi-static tests. It removes kinetic energy, not steady motion.
+        normal_damping_ratio, shear_damping_ratio: contact dashpots beta_n, beta_s; 0, since
+            the thesis calibrates them by bucket fills, not triaxial tests (3.2.1).
+        wall_friction: friction of the six walls; 0 (lubricated platens and membrane), so
+            that the specimen deforms uniformly and wall stresses are principal stresses.
+        servo_gain_factor: the wall servo's gain as a fraction of the largest stable one,
+            G = factor / (k_wall dt) with k_wall the sum of the wall's contact stiffnesses
+            (PFC's triaxial example uses 0.5).
+        servo_interval_steps: steps between host updates of the servo targets (face areas
+            change as the specimen deforms) and of their integral correction.
+        servo_integral_gain: fraction of the mean lateral force error removed at each update;
+            the proportional servo alone lags a wall that must follow the specimen's dilation
+            (its error is speed / gain), the integral term cancels that lag.
+        servo_max_strain_rate_factor: a wall's servo speed is capped at this many times the
+            axial loading speed (per metre of specimen); it also caps consolidation speed.
+        consolidation_tolerance: consolidation ends when all six wall stresses are within this
+            relative error of p_c, twice in a row ``servo_interval_steps`` apart.
+        consolidation_max_steps: consolidation fails (ConfigError) beyond this.
+        inertial_number_limit, on_dynamic: the quasi-static check. A test whose inertial number
+            exceeds the limit raises ``QuasiStaticError`` (``"raise"``) or warns (``"warn"``);
+            the requested strain rate is checked before any step is taken.
+
+    Reading the curves (:mod:`dragline_sim.triaxial.properties`):
+        modulus_range: Young's modulus (3.23) and Poisson's ratio (3.25) are least-squares
+            slopes over the pre-peak records whose deviator lies in this range of the peak
+            deviator (0.1 to 0.5: past the seating of the first records, before yielding).
+        resilient_fraction: the resilient modulus (3.24) is the secant sigma_d / eps_a where
+            the deviator first reaches this fraction of its peak (0.5).
+        smoothing_strain: width (axial strain) of the running mean applied to the deviator to
+            find its peak and the post-peak drop; 0 uses the raw records.
+    """
+
+    width_m: float = 0.038
+    height_m: float = 0.076
+    particle_count: int = 1000
+    size_distribution: Mapping[str, Any] = field(default_factory=_default_size_distribution)
+    porosity: float = 0.36
+    particle_density_kg_per_m3: float = 2650.0
+    packing_friction: float = 0.0
+
+    inertial_number: float = 2.5e-4
+    strain_rate_per_s: float | None = None
+    max_axial_strain: float = 0.10
+    post_peak_drop: float = 0.05
+    post_peak_strain: float = 0.02
+    record_strain_interval: float = 5e-5
+    time_step_safety: float = 0.2
+    local_damping: float = 0.7
+    normal_damping_ratio: float = 0.0
+    shear_damping_ratio: float = 0.0
+    wall_friction: float = 0.0
+    servo_gain_factor: float = 0.5
+    servo_interval_steps: int = 20
+    servo_integral_gain: float = 0.3
+    servo_max_strain_rate_factor: float = 5.0
+    consolidation_tolerance: float = 0.005
+    consolidation_max_steps: int = 400_000
+    inertial_number_limit: float = QUASI_STATIC_INERTIAL_NUMBER
+    on_dynamic: str = "raise"
+
+    modulus_range: tuple[float, float] = (0.1, 0.5)
+    resilient_fraction: float = 0.5
+    smoothing_strain: float = 1e-3
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "modulus_range", tuple(float(x) for x in self.modulus_range))
+        object.__setattr__(self, "size_distribution", dict(self.size_distribution))
+        size_distribution.from_config(self.size_distribution)  # raises ConfigError if bad
+        positive = (
+            "width_m", "height_m", "particle_density_kg_per_m3", "inertial_number",
+            "max_axial_strain", "post_peak_strain", "record_strain_interval",
+            "time_step_safety", "servo_gain_factor", "servo_max_strain_rate_factor",
+            "consolidation_tolerance", "inertial_number_limit",
+        )  # fmt: skip
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"triaxial setting {name} must be a positive number, got {value}")
+        integers = ("particle_count", "servo_interval_steps", "consolidation_max_steps")
+        for name in integers:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"triaxial setting {name} must be an integer >= 1, got {value}")
+        if self.particle_count < 50:
+            raise ConfigError(
+                f"particle_count {self.particle_count} is too few for a triaxial specimen; use "
+                "at least 50 (a few hundred for CI, about 1,000 for calibration)"
+            )
+        fractions = {
+            "porosity": (0.0, 1.0),
+            "post_peak_drop": (0.0, 1.0),
+            "resilient_fraction": (0.0, 1.0),
+            "servo_integral_gain": (0.0, 1.0),
+        }
+        for name, (lo, hi) in fractions.items():
+            value = getattr(self, name)
+            if not lo < value < hi:
+                raise ConfigError(f"triaxial setting {name} must lie in ({lo}, {hi}), got {value}")
+        if self.servo_gain_factor >= 1.0:
+            raise ConfigError(
+                f"servo_gain_factor {self.servo_gain_factor} would make the wall servo unstable; "
+                "use a value below 1 (0.5 is PFC's)"
+            )
+        if not 0.0 <= self.local_damping < 1.0:
+            raise ConfigError(f"local_damping must lie in [0, 1), got {self.local_damping}")
+        for name in ("packing_friction", "wall_friction", "smoothing_strain"):
+            if not getattr(self, name) >= 0.0:
+                raise ConfigError(f"triaxial setting {name} must be >= 0, got {getattr(self, name)}")
+        lo, hi = self.modulus_range if len(self.modulus_range) == 2 else (1.0, 0.0)
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ConfigError(
+                f"modulus_range must be two fractions of the peak, 0 <= lo < hi <= 1, got "
+                f"{self.modulus_range}"
+            )
+        if self.strain_rate_per_s is not None and not self.strain_rate_per_s > 0:
+            raise ConfigError(f"strain_rate_per_s must be positive, got {self.strain_rate_per_s}")
+        if self.on_dynamic not in ("raise", "warn"):
+            raise ConfigError(f"on_dynamic must be 'raise' or 'warn', got {self.on_dynamic!r}")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None = None, **more: Any) -> TriaxialSettings:
+        """Settings from JSON-like values (lists become tuples); unknown names are an error."""
+        merged = {**(values or {}), **more}
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(merged) - known)
+        if unknown:
+            raise ConfigError(
+                f"unknown triaxial settings {unknown}; valid names: {sorted(known)}"
+            )
+        return cls(**merged)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON values (tuples become lists)."""
+        out = dataclasses.asdict(self)
+        out["modulus_range"] = list(self.modulus_range)
+        return out
+
+    def strain_rate(self, pressure_pa: float, mean_diameter_m: float) -> float:
+        """Axial strain rate (1/s): the explicit one, or I sqrt(p / rho) / d for ``inertial_number``.
+
+        pressure_pa: confining pressure p_c (Pa); mean_diameter_m: number-mean diameter (m).
+        """
+        if self.strain_rate_per_s is not None:
+            return float(self.strain_rate_per_s)
+        return (
+            self.inertial_number
+            * math.sqrt(pressure_pa / self.particle_density_kg_per_m3)
+            / mean_diameter_m
+        )

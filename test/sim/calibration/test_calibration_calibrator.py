@@ -1,0 +1,97 @@
+"""The trained model: predictions in SI, a save/load round trip, and refusals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dragline_sim.calibration import (
+    FEATURE_NAMES,
+    CalibrationDataError,
+    CalibrationModelFileError,
+    load_calibration_model,
+    save_calibration_model,
+)
+from dragline_sim.calibration.calibrator import MODEL_FILE, code_version
+
+PROPERTIES = {"youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient"}
+
+
+def _properties(dataset, rows):
+    return {p: dataset.column(p)[rows] for p in PROPERTIES}
+
+
+def test_predictions_are_si_and_follow_the_known_map(small_training, synthetic_dataset):
+    model = small_training.model
+    test = small_training.test_index
+    predicted = model.predict(_properties(synthetic_dataset, test))
+    assert set(predicted) == {"effective_modulus", "friction", "stiffness_ratio"}
+    actual = synthetic_dataset.effective_modulus[test]
+    assert np.sqrt(np.mean((predicted["effective_modulus"] - actual) ** 2)) < 0.3e9  # Pa
+    for target in ("friction", "stiffness_ratio"):
+        error = predicted[target] - synthetic_dataset.column(target)[test]
+        assert np.sqrt(np.mean(error**2)) < 0.1, target
+
+
+def test_scalar_properties_give_floats(small_training):
+    out = small_training.model.predict(
+        {
+            "youngs_modulus": 0.28e9,
+            "resilient_modulus": 0.235e9,
+            "poisson_ratio": 0.36,
+            "friction_coefficient": 0.45,
+        }
+    )
+    assert all(isinstance(v, float) for v in out.values())
+    assert 6e9 < out["effective_modulus"] < 9e9  # mu_f 0.45 is past the map's step at 0.37
+
+
+def test_save_load_round_trip_gives_identical_predictions(
+    small_training, synthetic_dataset, tmp_path
+):
+    model = small_training.model
+    path = save_calibration_model(model, tmp_path / "model")
+    loaded = load_calibration_model(tmp_path / "model")
+    properties = _properties(synthetic_dataset, np.arange(synthetic_dataset.rows))
+    for ours, theirs in (
+        (model.predict(properties), loaded.predict(properties)),
+        (model.predict_polynomial(properties), loaded.predict_polynomial(properties)),
+    ):
+        for target in ours:
+            np.testing.assert_array_equal(ours[target], theirs[target])
+    record = json.loads(path.read_text())
+    assert record["feature_names"] == list(FEATURE_NAMES)
+    assert record["dataset"]["rows"] == 300 and len(record["dataset"]["sha256"]) == 64
+    assert record["code_version"] == "test"
+    assert record["targets"]["effective_modulus"]["unit"] == "Pa"
+    assert record["targets"]["effective_modulus"]["model_unit"] == "GPa"
+    assert set(record["targets"]["friction"]["test"]) == {"xgboost", "polynomial"}
+    assert sorted(p.name for p in path.parent.iterdir()) == sorted(
+        [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.targets]
+    )
+
+
+def test_load_refuses_missing_or_foreign_folders(small_training, tmp_path):
+    with pytest.raises(CalibrationModelFileError, match="no calibration model"):
+        load_calibration_model(tmp_path / "empty")
+    path = save_calibration_model(small_training.model, tmp_path / "m")
+    (tmp_path / "m" / "friction.xgboost.json").unlink()
+    with pytest.raises(CalibrationModelFileError, match="'friction' cannot be loaded"):
+        load_calibration_model(tmp_path / "m")
+    record = json.loads(path.read_text())
+    path.write_text(json.dumps(record | {"format_version": 99}))
+    with pytest.raises(CalibrationModelFileError, match="v99"):
+        load_calibration_model(tmp_path / "m")
+
+
+def test_missing_property_is_named(small_training):
+    with pytest.raises(CalibrationDataError, match="resilient_modulus"):
+        small_training.model.predict(
+            {"youngs_modulus": 1e8, "poisson_ratio": 0.3, "friction_coefficient": 0.3}
+        )
+
+
+def test_code_version_names_the_package_version():
+    assert code_version().startswith("0.1.0")

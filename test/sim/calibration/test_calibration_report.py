@@ -1,0 +1,73 @@
+"""The report: figures.json layout, the Markdown beside Table 5.1, the PNG plots."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import SMALL_SEARCH
+
+from dragline_sim.calibration import (
+    calibration_figures,
+    calibration_markdown,
+    evaluate_appendix_b,
+    read_appendix_b_csv,
+    write_calibration_report,
+)
+
+TARGETS = {"effective_modulus", "friction", "stiffness_ratio"}
+
+
+@pytest.fixture(scope="module")
+def appendix():
+    table = read_appendix_b_csv()
+    return table, evaluate_appendix_b(table, SMALL_SEARCH)
+
+
+def test_figures_hold_held_out_and_appendix_scores(small_training, appendix):
+    table, evaluation = appendix
+    figures = calibration_figures(small_training, evaluation, table)
+    assert figures["dataset_rows"] == 300 and figures["test_rows"] == 60
+    for model in ("xgboost", "polynomial"):
+        assert set(figures[model]) == TARGETS
+        assert set(figures[model]["friction"]) == {"rmse", "r2"}
+        assert set(figures["appendix_b"][model]) == {"effective_modulus", "friction"}
+    fit = small_training.fits["effective_modulus"]
+    assert figures["xgboost"]["effective_modulus"]["rmse"] == pytest.approx(
+        fit.xgboost_metrics.rmse * 1e9
+    )
+    assert figures["units"]["effective_modulus"] == "Pa"
+    b = figures["appendix_b"]
+    assert (b["rows"], b["unique_rows"]) == (163, 148)
+    printed = b["thesis_printed_predictions"]["xgboost"]["effective_modulus"]["rmse"]
+    assert printed == pytest.approx(1.6072e9, rel=1e-4)
+    assert figures["thesis_table_5_1"]["polynomial"]["friction"]["r2"] == -43.4603
+
+
+def test_report_folder(small_training, appendix, tmp_path):
+    table, evaluation = appendix
+    paths = write_calibration_report(tmp_path / "report", small_training, evaluation, table)
+    figures = json.loads(paths["figures"].read_text())
+    assert figures == json.loads(json.dumps(calibration_figures(small_training, evaluation, table)))
+    markdown = paths["markdown"].read_text()
+    assert "1.6072 | 0.5413" in markdown  # Table 5.1's XGBoost emod, beside ours
+    assert "4.0000 | -43.4603" in markdown
+    pngs = {name for name in paths if name not in ("figures", "markdown")}
+    assert {"pred_friction", "gains_effective_modulus", "learning_stiffness_ratio"} <= pngs
+    assert {
+        "pdp_fric_coeff",
+        "pdp_psn_ratio",
+        "pdp_yng_modulus_gpa",
+        "pdp_shear_modulus_gpa",
+    } <= pngs
+    assert {"appendix_b_pred_friction", "appendix_b_gains_effective_modulus"} <= pngs
+    for name in pngs:
+        assert paths[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"]({paths[name].name})" in markdown
+
+
+def test_markdown_from_appendix_only():
+    figures = calibration_figures()
+    text = calibration_markdown(figures)
+    assert text.startswith("# Calibration model")
+    assert "dataset_rows" not in figures and "appendix_b" not in figures
