@@ -25,7 +25,8 @@ from dragline_sim.dem.analysis import sphere_box_volume
 from dragline_sim.dem.boundaries import box_walls
 from dragline_sim.dem.contact import LinearContactModel
 from dragline_sim.dem.engine import Simulation
-from dragline_sim.dem.packing import SettleCriteria, deposit_by_gravity, settle
+from dragline_sim.dem.insertion import insert_random
+from dragline_sim.dem.packing import SettleCriteria, settle
 from dragline_sim.errors import ConfigError
 
 # Table 3.5 (Rangal coal measures, Newlands): the thesis's formation parameters.
@@ -39,6 +40,10 @@ RANGAL = {
     "normal_damping_ratio": 0.9,
     "shear_damping_ratio": 0.9,
 }
+
+
+SETTLE_LOCAL_DAMPING = 0.3  # PFC-style local damping while a bed comes to rest (see settle_damped)
+LANDING_MAX_STEPS = 400_000
 
 
 @dataclass(frozen=True)
@@ -297,8 +302,14 @@ class Packing:
 
 
 def _criteria(settle_speed_m_per_s: float) -> SettleCriteria:
+    """At rest when 99 % of the particles are slower than the settle speed (a few spheres
+    rolling on the surface would keep the maximum up for ever)."""
     return SettleCriteria(
-        max_speed_m_per_s=settle_speed_m_per_s, check_every=500, min_steps=2000, max_steps=400_000
+        max_speed_m_per_s=settle_speed_m_per_s,
+        check_every=500,
+        min_steps=2000,
+        max_steps=400_000,
+        speed_quantile=0.99,
     )
 
 
@@ -318,20 +329,43 @@ def deposit(
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     radii = spec.distribution().sample(particle_count(spec, lo, hi), rng)
     density = spec.initial_particle_density
-    sim = deposit_by_gravity(
+    top = hi.copy()  # rained in from a column at a loose solid fraction of 0.25
+    area = float((hi[0] - lo[0]) * (hi[1] - lo[1]))
+    top[2] = lo[2] + max(float(np.sum(4.0 / 3.0 * math.pi * radii**3)) / (0.25 * area), hi[2])
+    position = insert_random(radii, lo, top, rng)
+    sim = Simulation(
+        position,
         radii,
-        lo,
-        hi,
         density,
-        spec.ball_model(),
-        rng=rng,
-        criteria=_criteria(settle_speed_m_per_s),
+        ball_model=spec.ball_model(),
+        planes=box_walls(lo, hi),
         threads=threads,
-        progress=progress,
     )
-    return Packing(
-        sim.position.copy(), sim.velocity.copy(), sim.radius.copy(), density, sim.step_count
-    )
+    landed = 2.0 * settle_speed_m_per_s  # most of the bed at rest: the fall is over
+    while sim.step_count < LANDING_MAX_STEPS:
+        sim.step(500)
+        if np.median(np.linalg.norm(sim.velocity, axis=1)) < landed and sim.step_count >= 2000:
+            break
+    else:
+        raise ConfigError(
+            f"the bed did not land within {LANDING_MAX_STEPS} steps; check the "
+            "stiffness and time step"
+        )
+    steps = sim.step_count + settle_damped(sim, _criteria(settle_speed_m_per_s), progress)
+    return Packing(sim.position.copy(), sim.velocity.copy(), sim.radius.copy(), density, steps)
+
+
+def settle_damped(sim: Simulation, criteria: SettleCriteria, progress: bool = False) -> int:
+    """Settle with local damping ``SETTLE_LOCAL_DAMPING``, then switch it back off (the drag
+    runs without). Without it a polydisperse bed never comes to rest: small spheres roll
+    without slip in the pores of large ones, and nothing in the linear model (no rolling
+    resistance) dissipates that motion. Returns the steps taken."""
+    previous = sim.local_damping
+    sim.local_damping = SETTLE_LOCAL_DAMPING
+    try:
+        return settle(sim, criteria, progress)
+    finally:
+        sim.local_damping = previous
 
 
 def build_bed(
@@ -412,7 +446,7 @@ def build_bed(
             planes=box_walls(lo, hi),
             threads=threads,
         )
-        steps += settle(sim, criteria, progress)
+        steps += settle_damped(sim, criteria, progress)
     surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())
     return Bed(
         position=sim.position.copy(),

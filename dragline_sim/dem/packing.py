@@ -22,12 +22,22 @@ from dragline_sim.errors import ConfigError
 @dataclass(frozen=True)
 class SettleCriteria:
     """When a bed counts as settled: max speed below ``max_speed_m_per_s`` (checked every
-    ``check_every`` steps, after at least ``min_steps``), or give up after ``max_steps``."""
+    ``check_every`` steps, after at least ``min_steps``), or give up after ``max_steps``.
+    ``speed_quantile`` < 1 checks that quantile of the particle speeds instead of the maximum,
+    for beds where a few spheres roll on for ever (a sphere rolling without slip on a surface
+    feels no force that any damping could act on)."""
 
     max_speed_m_per_s: float = 0.02
     check_every: int = 500
     min_steps: int = 2000
     max_steps: int = 400_000
+    speed_quantile: float = 1.0
+
+    def speed(self, sim: Simulation) -> float:
+        """The speed (m/s) the criterion checks: the maximum, or the chosen quantile."""
+        if self.speed_quantile >= 1.0 or len(sim.radius) == 0:
+            return sim.max_speed()
+        return float(np.quantile(np.linalg.norm(sim.velocity, axis=1), self.speed_quantile))
 
 
 def settle(sim: Simulation, criteria: SettleCriteria = SettleCriteria(), progress: bool = False):
@@ -40,12 +50,12 @@ def settle(sim: Simulation, criteria: SettleCriteria = SettleCriteria(), progres
             sim.step(criteria.check_every)
             steps += criteria.check_every
             bar.update(criteria.check_every)
-            speed = sim.max_speed()
-            bar.set_postfix(max_speed=f"{speed:.3g} m/s")
+            speed = criteria.speed(sim)
+            bar.set_postfix(speed=f"{speed:.3g} m/s")
             if steps >= criteria.min_steps and speed < criteria.max_speed_m_per_s:
                 return steps
     raise ConfigError(
-        f"bed did not settle within {criteria.max_steps} steps (max speed {sim.max_speed():.3g} "
+        f"bed did not settle within {criteria.max_steps} steps (speed {criteria.speed(sim):.3g} "
         "m/s); raise max_steps, add damping, or loosen max_speed_m_per_s"
     )
 

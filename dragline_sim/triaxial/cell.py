@@ -64,12 +64,19 @@ def wall_forces(sim: Simulation) -> np.ndarray:
     """Compressive normal force (6,) N the particles exert on each wall (>= 0 when pushed)."""
     resultants = sim.boundary_forces()
     return np.array(
-        [-float(np.dot(resultants[name][0], sim.plane_normal[k])) for k, name in enumerate(WALL_NAMES)]
+        [
+            -float(np.dot(resultants[name][0], sim.plane_normal[k]))
+            for k, name in enumerate(WALL_NAMES)
+        ]
     )
 
 
 def wall_stiffness(
-    position: np.ndarray, radius: np.ndarray, lo: np.ndarray, hi: np.ndarray, model: LinearContactModel
+    position: np.ndarray,
+    radius: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    model: LinearContactModel,
 ) -> np.ndarray:
     """Summed normal stiffness (6,) N/m of the balls touching each wall of the box [lo, hi].
 

@@ -2,17 +2,18 @@
 
 1. :func:`consolidate`: all six walls are servo-controlled to the confining pressure p_c (each
    wall's target force is p_c times its current face area, updated every
-   ``servo_interval_steps`` as the box changes), with the specimen's ``packing_friction``,
-   until every wall stress is within ``consolidation_tolerance`` of p_c at five checks in a
-   row.
+   ``servo_interval_steps`` as the box changes, with the integral correction described
+   below), with the specimen's ``packing_friction``, until every wall stress is within
+   ``consolidation_tolerance`` of p_c at five checks in a row. The excess pressure the radius
+   expansion left is relaxed on the way.
 2. :func:`shear`: the contact friction of the test is switched on (a new simulation from the
    consolidated positions and velocities; with a frictionless packing no spring force is
    dropped), the two axial walls move towards each other at a constant speed, so that the
    engineering axial strain rate eps_dot = 2 v / H_0 is constant, and the four lateral walls
    keep p_c by servo (proportional, with an integral correction of the target on the host, see
-   :class:`~dragline_sim.triaxial.settings.TriaxialSettings`). Every ``record_strain_interval``
-   of axial strain a record is taken (:class:`TriaxialCurves`). The test stops past the peak
-   or at ``max_axial_strain``.
+   :class:`~dragline_sim.triaxial.settings.TriaxialSettings`). A record is taken at fixed
+   axial-strain intervals (:meth:`TriaxialSettings.record_interval`, :class:`TriaxialCurves`).
+   The test stops past the peak or at ``max_axial_strain``.
 
 Conventions: compression positive for stresses and strains; strains are engineering strains
 from the start of axial loading: eps_a = (H_0 - H) / H_0, eps_x = (W_0x - W_x) / W_0x (negative
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,7 +34,6 @@ from dragline_sim.dem.contact import LinearContactModel
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.errors import ConfigError, DraglineSimError
 from dragline_sim.triaxial.cell import AXIAL, LATERAL, box_of, build_cell, face_areas, wall_forces
-from dragline_sim.triaxial.properties import trailing_mean
 from dragline_sim.triaxial.settings import TriaxialSettings
 from dragline_sim.triaxial.specimen import Specimen, box_porosity, packing_model
 
@@ -41,6 +42,7 @@ __all__ = [
     "QuasiStaticError",
     "QuasiStaticWarning",
     "TriaxialCurves",
+    "check_requested_rate",
     "consolidate",
     "inertial_number",
     "shear",
@@ -48,6 +50,10 @@ __all__ = [
 ]
 
 _CONSOLIDATED_CHECKS = 5  # consecutive checks within tolerance that end consolidation
+# the servos' integral term: it integrates only while a wall's force is within this fraction of
+# its target (no wind-up during a large transient) and is capped at this fraction of the target
+_INTEGRATE_WITHIN = 0.1
+_OFFSET_LIMIT = 0.5
 
 
 class QuasiStaticError(DraglineSimError):
@@ -63,7 +69,9 @@ def inertial_number(
 ):
     """I = eps_dot d sqrt(rho / p) (GDR MiDi 2004), dimensionless; ``pressure_pa`` may be an
     array (the mean stress of each record)."""
-    return strain_rate_per_s * mean_diameter_m * np.sqrt(density_kg_per_m3 / np.asarray(pressure_pa))
+    return (
+        strain_rate_per_s * mean_diameter_m * np.sqrt(density_kg_per_m3 / np.asarray(pressure_pa))
+    )
 
 
 def wall_model(
@@ -140,15 +148,14 @@ def consolidate(
     )
     within = 0
     stress = np.zeros(6)
+    offset = np.zeros(6)
     while sim.step_count < settings.consolidation_max_steps:
         sim.step(settings.servo_interval_steps)
-        lo, hi = box_of(sim)
-        areas = face_areas(lo, hi)
-        sim.plane_servo_force[:] = pressure_pa * areas
-        stress = wall_forces(sim) / areas
+        stress = _update_servos(sim, pressure_pa, offset, range(6), settings.servo_integral_gain)
         close = np.max(np.abs(stress / pressure_pa - 1.0)) < settings.consolidation_tolerance
         within = within + 1 if close else 0
         if within >= _CONSOLIDATED_CHECKS:
+            lo, hi = box_of(sim)
             return ConsolidatedSpecimen(
                 position=sim.position.copy(),
                 velocity=sim.velocity.copy(),
@@ -185,6 +192,7 @@ class TriaxialCurves:
     axial_strain, radial_strain (mean of strain_x, strain_y), strain_x, strain_y,
     volumetric_strain (-); axial_stress_pa, deviatoric_stress_pa (sigma_a - p_c),
     lateral_stress_pa (mean of the four lateral walls), stress_x_pa, stress_y_pa (Pa);
+    wall_stress_pa (R, 6): each wall's stress (Pa) in ``cell.WALL_NAMES`` order;
     inertial_number (-, at the record's mean stress); porosity (-); coordination_number
     (ball-ball contacts per ball, -); time_s (s from the start of loading).
     Scalars: pressure_pa (p_c), strain_rate_per_s, dt_s, steps, mean_diameter_m,
@@ -201,6 +209,7 @@ class TriaxialCurves:
     lateral_stress_pa: np.ndarray
     stress_x_pa: np.ndarray
     stress_y_pa: np.ndarray
+    wall_stress_pa: np.ndarray
     inertial_number: np.ndarray
     porosity: np.ndarray
     coordination_number: np.ndarray
@@ -230,7 +239,8 @@ class TriaxialCurves:
 _CURVE_FIELDS = (
     "axial_strain", "radial_strain", "strain_x", "strain_y", "volumetric_strain",
     "axial_stress_pa", "deviatoric_stress_pa", "lateral_stress_pa", "stress_x_pa",
-    "stress_y_pa", "inertial_number", "porosity", "coordination_number", "time_s",
+    "stress_y_pa", "wall_stress_pa", "inertial_number", "porosity", "coordination_number",
+    "time_s",
 )  # fmt: skip
 
 
@@ -250,8 +260,7 @@ def shear(
     p_c = consolidated.pressure_pa
     d_mean = consolidated.mean_diameter_m
     rho = consolidated.density_kg_per_m3
-    strain_rate = settings.strain_rate(p_c, d_mean)
-    _check_quasi_static(inertial_number(strain_rate, d_mean, rho, p_c), settings, "requested")
+    strain_rate = check_requested_rate(settings, p_c, d_mean, rho)
     lo0, hi0 = consolidated.box_lo, consolidated.box_hi
     extent0 = hi0 - lo0
     axial_speed = 0.5 * strain_rate * extent0[2]
@@ -285,17 +294,19 @@ def shear(
     )
     interval = settings.servo_interval_steps
     strain_per_chunk = strain_rate * sim.dt * interval
-    chunks_per_record = max(1, round(settings.record_strain_interval / strain_per_chunk))
+    record_strain = settings.record_interval(p_c, effective_modulus_pa)
+    chunks_per_record = max(1, round(record_strain / strain_per_chunk))
     smoothing = max(1, round(settings.smoothing_strain / (chunks_per_record * strain_per_chunk)))
+    watch = _PeakWatch(smoothing, settings)
     offset = np.zeros(6)
     records: dict[str, list[float]] = {name: [] for name in _CURVE_FIELDS}
     _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho)
     while True:
         for _ in range(chunks_per_record):
             sim.step(interval)
-            _update_lateral_servos(sim, p_c, offset, settings.servo_integral_gain)
+            _update_servos(sim, p_c, offset, LATERAL, settings.servo_integral_gain)
         _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho)
-        if _finished(records, settings, smoothing):
+        if watch.finished(records["axial_strain"][-1], records["deviatoric_stress_pa"][-1]):
             break
     curves = TriaxialCurves(
         **{name: np.asarray(values) for name, values in records.items()},
@@ -312,15 +323,21 @@ def shear(
     return curves
 
 
-def _update_lateral_servos(sim: Simulation, p_c: float, offset: np.ndarray, gain: float) -> None:
-    """Targets p_c A - offset for the lateral walls; the offset integrates the force error, so
-    that the proportional servo's lag behind a moving wall is cancelled."""
+def _update_servos(sim: Simulation, p_c: float, offset: np.ndarray, walls, gain: float):
+    """Servo targets p_c A - offset for ``walls`` (A the current face areas); the offset (6,) N
+    integrates the force error, so that the proportional servo's lag behind a moving wall (its
+    force error is speed / gain) is cancelled. Returns the six wall stresses (6,) Pa."""
     lo, hi = box_of(sim)
-    wanted = p_c * face_areas(lo, hi)
+    areas = face_areas(lo, hi)
+    wanted = p_c * areas
     force = wall_forces(sim)
-    for k in LATERAL:
-        offset[k] += gain * (force[k] - wanted[k])
+    for k in walls:
+        error = force[k] - wanted[k]
+        if abs(error) < _INTEGRATE_WITHIN * wanted[k]:  # no wind-up while far from the target
+            limit = _OFFSET_LIMIT * wanted[k]
+            offset[k] = min(max(offset[k] + gain * error, -limit), limit)
         sim.plane_servo_force[k] = wanted[k] - offset[k]
+    return force / areas
 
 
 def _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho) -> None:
@@ -342,6 +359,7 @@ def _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho) -> None:
         "lateral_stress_pa": 0.5 * (sigma_x + sigma_y),
         "stress_x_pa": sigma_x,
         "stress_y_pa": sigma_y,
+        "wall_stress_pa": stress.tolist(),
         "inertial_number": float(
             inertial_number(strain_rate, d_mean, rho, max(mean_stress, 1e-12 * p_c))
         ),
@@ -350,21 +368,53 @@ def _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho) -> None:
         "time_s": sim.time,
     }
     for name, value in values.items():
-        records[name].append(float(value))
+        records[name].append(value if isinstance(value, list) else float(value))
 
 
-def _finished(records, settings: TriaxialSettings, smoothing: int) -> bool:
-    """Past the peak by ``post_peak_strain`` and ``post_peak_drop``, or at the strain limit."""
-    strain = np.asarray(records["axial_strain"])
-    if strain[-1] >= settings.max_axial_strain:
-        return True
-    deviator = trailing_mean(np.asarray(records["deviatoric_stress_pa"]), smoothing)
-    peak = int(np.argmax(deviator))
-    return bool(
-        deviator[peak] > 0
-        and strain[-1] - strain[peak] >= settings.post_peak_strain
-        and deviator[-1] <= (1.0 - settings.post_peak_drop) * deviator[peak]
-    )
+class _PeakWatch:
+    """Decides when a test is past its peak, one record at a time (O(1) a record).
+
+    Past the peak: the trailing mean of the deviator over ``window`` records has fallen by
+    ``post_peak_drop`` below its maximum, at least ``post_peak_strain`` beyond that maximum's
+    axial strain; or the axial strain reached ``max_axial_strain``.
+    """
+
+    def __init__(self, window: int, settings: TriaxialSettings) -> None:
+        self.window = window
+        self.settings = settings
+        self.recent: deque[float] = deque()
+        self.total = 0.0
+        self.peak = -math.inf
+        self.peak_strain = 0.0
+
+    def finished(self, strain: float, deviator: float) -> bool:
+        self.recent.append(deviator)
+        self.total += deviator
+        if len(self.recent) > self.window:
+            self.total -= self.recent.popleft()
+        smooth = self.total / len(self.recent)
+        if smooth > self.peak:
+            self.peak, self.peak_strain = smooth, strain
+        s = self.settings
+        return bool(
+            strain >= s.max_axial_strain
+            or (
+                self.peak > 0
+                and strain - self.peak_strain >= s.post_peak_strain
+                and smooth <= (1.0 - s.post_peak_drop) * self.peak
+            )
+        )
+
+
+def check_requested_rate(
+    settings: TriaxialSettings, pressure_pa: float, mean_diameter_m: float, density: float
+) -> float:
+    """The axial strain rate (1/s) the settings ask for at p_c; QuasiStaticError (or a warning)
+    if its inertial number at p_c is above ``inertial_number_limit``."""
+    strain_rate = settings.strain_rate(pressure_pa, mean_diameter_m)
+    value = float(inertial_number(strain_rate, mean_diameter_m, density, pressure_pa))
+    _check_quasi_static(value, settings, "requested")
+    return strain_rate
 
 
 def _check_quasi_static(value: float, settings: TriaxialSettings, which: str) -> None:

@@ -58,7 +58,6 @@ __all__ = [
     "resilient_modulus",
     "thesis_poisson_ratio",
     "thesis_shear_modulus",
-    "trailing_mean",
     "triaxial_properties",
     "youngs_modulus",
 ]
@@ -66,16 +65,6 @@ __all__ = [
 
 class PropertyError(DraglineSimError):
     """A property cannot be read from the curve (too few records, no peak)."""
-
-
-def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
-    """Mean (R,) of each record and the ``window - 1`` before it (fewer at the start)."""
-    values = np.asarray(values, dtype=float)
-    window = max(1, int(window))
-    total = np.cumsum(np.concatenate([[0.0], values]))
-    index = np.arange(1, len(values) + 1)
-    start = np.maximum(index - window, 0)
-    return (total[index] - total[start]) / (index - start)
 
 
 def centred_mean(values: np.ndarray, window: int) -> np.ndarray:
@@ -270,7 +259,9 @@ class MohrCoulomb:
         return asdict(self)
 
 
-def mohr_coulomb(pressures_pa: Sequence[float], failure_deviators_pa: Sequence[float]) -> MohrCoulomb:
+def mohr_coulomb(
+    pressures_pa: Sequence[float], failure_deviators_pa: Sequence[float]
+) -> MohrCoulomb:
     """Fit sigma_1f = N sigma_3 + A to (p_c, q_f) pairs (K,), K >= 2 distinct pressures."""
     sigma_3 = np.asarray(pressures_pa, dtype=float)
     sigma_1 = sigma_3 + np.asarray(failure_deviators_pa, dtype=float)

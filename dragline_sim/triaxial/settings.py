@@ -36,42 +36,57 @@ class TriaxialSettings:
 
     Specimen (thesis 3.2.2; generation by radius expansion, as PFC's FISHTank does):
         width_m, height_m: the box, 38 mm x 38 mm x 76 mm as in the thesis.
-        particle_count: spheres in the specimen. 1,000 gives a peak and a post-peak branch
-            that repeat within a few per cent between seeds at about 10 to 40 s a test on one
-            thread (docs in ``dragline_sim.triaxial``); CI tests use a few hundred.
+        particle_count: spheres in the specimen (1,000: about 7.5 mean diameters across the
+            38 mm width). Measured at E* = 2.82 GPa, mu = 0.87, p_c = 1 MPa over three seeds:
+            mu_f 0.459-0.493 and E_ym 0.86-1.01 GPa with 1,000 (25-50 s a test on one
+            thread); with 500, mu_f 0.466-0.492 but E_ym 0.68-0.83 GPa and porosity 0.425
+            against 0.416 (the walls' loose layer weighs more), at half the time. CI tests
+            use 300.
         size_distribution: a ``dragline_sim.dem.size_distribution.from_config`` table; only
             its *shape* matters, the radii are scaled as a whole to reach ``porosity`` in the
             box. Default: radius uniform by number over [r, 1.5 r], enough spread to avoid
             crystallisation of a monodisperse packing.
-        porosity: void fraction the radius expansion aims at. The default 0.36 lies below
-            what frictionless spheres jam at in a box of this aspect (about 0.39-0.40, walls
-            included), so the expansion ends jammed; consolidation then sets the porosity the
-            test starts from (reported).
+        porosity: void fraction the radius expansion (a fixed 5,000 steps) aims at. The
+            default 0.40 lies just below where frictionless spheres jam in a box of this
+            aspect with this protocol, so the expansion ends jammed with a small excess
+            pressure and consolidation relaxes it: the test starts at porosity 0.415-0.417
+            with 1,000 balls (reported as ``consolidated_porosity``). With
+            ``packing_friction`` 0 the start is the densest state of the protocol whatever
+            this target (a lower one only costs consolidation steps); looser specimens need
+            ``packing_friction`` > 0.
         particle_density_kg_per_m3: grain density; 2650 (quartz, mudstone grains). It is not
             scaled: at a fixed inertial number the step count of a test does not depend on
             the density (density scaling lengthens the time step and shortens the allowed
             strain rate by the same factor sqrt(rho)).
         packing_friction: contact friction while the specimen is expanded and consolidated;
             0 (frictionless) gives the densest specimen, which shows a peak. The test's own
-            friction is switched on after consolidation; with 0 here no spring force is lost
-            at the switch (there are no shear springs).
+            friction is switched on after consolidation by a new simulation from the
+            positions and velocities; with 0 here nothing is lost at the switch (there are no
+            shear springs), with more the shear springs restart from zero.
 
     Loading (thesis 3.2.2: isotropic pressure on all six walls, then the axial walls move at
     a constant strain rate while the four lateral walls hold p_c):
         inertial_number: the inertial number the axial strain rate is chosen for at p_c,
             strain_rate = I sqrt(p_c / rho) / d_mean (d_mean the number-mean diameter); the
-            measured I (with the current mean stress, never below p_c) is reported and
-            stays below. 2.5e-4: four times below the quasi-static limit 1e-3; the peak
-            deviator changed by less than 2 % between 5e-4 and 1.25e-4 (measured).
+            measured I (with the current mean stress, about p_c or more) is reported and
+            stays at or below it. 2.5e-4, four times below the quasi-static limit 1e-3:
+            measured on one specimen (1,000 balls, E* = 2.82 GPa, mu = 0.87, 1 MPa), the
+            peak deviator read 1.74, 1.69, 1.82 MPa at I = 1.25e-4, 2.5e-4, 5e-4 and about
+            2.3 MPa at 9e-4 (an earlier packing protocol): the rate effect is inside the
+            seed-to-seed scatter (+-7 %) at 2.5e-4 and halving I doubles the cost.
         strain_rate_per_s: an explicit axial strain rate (1/s) in place of the one from
             ``inertial_number``; ``None`` to use that.
-        max_axial_strain: the test stops here at the latest (0.10, 10 % axial strain).
+        max_axial_strain: the test stops here at the latest (0.05: the dense specimens peak
+            at 1-3 % axial strain).
         post_peak_drop, post_peak_strain: the test stops earlier, once the (smoothed)
             deviator has fallen by ``post_peak_drop`` (a fraction) below its peak *and* the
             axial strain is at least ``post_peak_strain`` beyond the peak's.
-        record_strain_interval: axial strain between records (the thesis recorded every
-            0.1 mm, 1.3e-3 strain; finer here so that the initial modulus range holds many
-            points also for stiff contacts).
+        record_strain_interval, record_elastic_fraction: axial strain between records: the
+            smaller of ``record_strain_interval`` (5e-5) and ``record_elastic_fraction`` (0.1)
+            times p_c / E*. The thesis recorded every 0.1 mm (1.3e-3 strain); the elastic
+            range ends near a few p_c / E_ym, and E_ym is about a third of E*, so the second
+            bound keeps about 20 records in the modulus range whatever the contact stiffness
+            (at E* = 28 GPa and 1 MPa the first alone gave two).
         time_step_safety: time step as a fraction of sqrt(m/k) for the stiffest (ball-wall)
             contact; 0.2 is well inside the stability limit of velocity Verlet with about six
             contacts a particle (about 0.5 with rotation), the engine's default 0.1 being
@@ -113,16 +128,17 @@ class TriaxialSettings:
     height_m: float = 0.076
     particle_count: int = 1000
     size_distribution: Mapping[str, Any] = field(default_factory=_default_size_distribution)
-    porosity: float = 0.36
+    porosity: float = 0.40
     particle_density_kg_per_m3: float = 2650.0
     packing_friction: float = 0.0
 
     inertial_number: float = 2.5e-4
     strain_rate_per_s: float | None = None
-    max_axial_strain: float = 0.10
+    max_axial_strain: float = 0.05
     post_peak_drop: float = 0.05
     post_peak_strain: float = 0.02
     record_strain_interval: float = 5e-5
+    record_elastic_fraction: float = 0.1
     time_step_safety: float = 0.2
     local_damping: float = 0.7
     normal_damping_ratio: float = 0.0
@@ -148,6 +164,7 @@ class TriaxialSettings:
         positive = (
             "width_m", "height_m", "particle_density_kg_per_m3", "inertial_number",
             "max_axial_strain", "post_peak_strain", "record_strain_interval",
+            "record_elastic_fraction",
             "time_step_safety", "servo_gain_factor", "servo_max_strain_rate_factor",
             "consolidation_tolerance", "inertial_number_limit",
         )  # fmt: skip
@@ -184,7 +201,9 @@ class TriaxialSettings:
             raise ConfigError(f"local_damping must lie in [0, 1), got {self.local_damping}")
         for name in ("packing_friction", "wall_friction", "smoothing_strain"):
             if not getattr(self, name) >= 0.0:
-                raise ConfigError(f"triaxial setting {name} must be >= 0, got {getattr(self, name)}")
+                raise ConfigError(
+                    f"triaxial setting {name} must be >= 0, got {getattr(self, name)}"
+                )
         lo, hi = self.modulus_range if len(self.modulus_range) == 2 else (1.0, 0.0)
         if not 0.0 <= lo < hi <= 1.0:
             raise ConfigError(
@@ -203,9 +222,7 @@ class TriaxialSettings:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(merged) - known)
         if unknown:
-            raise ConfigError(
-                f"unknown triaxial settings {unknown}; valid names: {sorted(known)}"
-            )
+            raise ConfigError(f"unknown triaxial settings {unknown}; valid names: {sorted(known)}")
         return cls(**merged)
 
     def to_dict(self) -> dict[str, Any]:
@@ -214,8 +231,15 @@ class TriaxialSettings:
         out["modulus_range"] = list(self.modulus_range)
         return out
 
+    def record_interval(self, pressure_pa: float, effective_modulus_pa: float) -> float:
+        """Axial strain between records: min(record_strain_interval, fraction p_c / E*)."""
+        return min(
+            self.record_strain_interval,
+            self.record_elastic_fraction * pressure_pa / effective_modulus_pa,
+        )
+
     def strain_rate(self, pressure_pa: float, mean_diameter_m: float) -> float:
-        """Axial strain rate (1/s): the explicit one, or I sqrt(p / rho) / d for ``inertial_number``.
+        """Axial strain rate (1/s): ``strain_rate_per_s``, or I sqrt(p / rho) / d from I.
 
         pressure_pa: confining pressure p_c (Pa); mean_diameter_m: number-mean diameter (m).
         """

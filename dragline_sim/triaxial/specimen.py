@@ -22,9 +22,18 @@ import numpy as np
 from dragline_sim.dem import size_distribution
 from dragline_sim.dem.contact import LinearContactModel
 from dragline_sim.dem.packing import SettleCriteria, expand_to_porosity
+from dragline_sim.triaxial.cell import critical_step
 from dragline_sim.triaxial.settings import TriaxialSettings
 
-__all__ = ["Specimen", "make_specimen", "packing_model"]
+__all__ = ["Specimen", "box_porosity", "make_specimen", "packing_model"]
+
+# Radius expansion in a fixed number of steps: grown in _GROWTHS equal factors, relaxed for
+# _STEPS_PER_GROWTH steps after each and _RELAX_STEPS at the end. No speed criterion: the
+# consolidation that follows runs until the wall stresses hold (rattlers of a frictionless
+# packing would keep a speed criterion waiting for long).
+_GROWTHS = 20
+_STEPS_PER_GROWTH = 200
+_RELAX_STEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -100,6 +109,12 @@ def make_specimen(
         stiffness_ratio=stiffness_ratio,
         friction=settings.wall_friction,
     )
+    final_radii = radii * (
+        (1.0 - settings.porosity) * float(np.prod(hi - lo)) / np.sum(4.0 / 3.0 * math.pi * radii**3)
+    ) ** (1.0 / 3.0)
+    dt = settings.time_step_safety * critical_step(
+        final_radii, settings.particle_density_kg_per_m3, ball, wall
+    )
     sim = expand_to_porosity(
         radii,
         lo,
@@ -109,8 +124,13 @@ def make_specimen(
         settings.porosity,
         wall_model=wall,
         rng=rng,
-        criteria=SettleCriteria(max_speed_m_per_s=0.01, min_steps=1000, check_every=500),
+        growth_steps=_GROWTHS,
+        steps_per_growth=_STEPS_PER_GROWTH,
+        criteria=SettleCriteria(
+            max_speed_m_per_s=math.inf, min_steps=_RELAX_STEPS, check_every=_RELAX_STEPS
+        ),
         local_damping=settings.local_damping,
+        dt=dt,
     )
     return Specimen(
         position=sim.position.copy(),

@@ -84,13 +84,15 @@ def test_parser_skips_headings_and_refuses_short_rows():
 
 
 def test_printed_predictions_reproduce_table_5_1():
-    # An independent check: the thesis's own prediction columns give its Table 5.1.
+    # An independent check: the thesis's own prediction columns give its Table 5.1, to within
+    # one unit of its fourth decimal or 2e-5 relative: the columns are printed rounded to three
+    # decimals (fric PolyReg gives RMSE 4.00009 and R^2 -43.4598; printed 4.0000, -43.4603).
     scores = thesis_prediction_scores(read_appendix_b_csv())
     for model in ("xgboost", "polynomial"):
         for target in ("effective_modulus", "friction"):
             printed = TABLE_5_1[model][target]
-            assert scores[model][target].rmse == pytest.approx(printed["rmse"], abs=5e-5)
-            assert scores[model][target].r2 == pytest.approx(printed["r2"], abs=5e-5)
+            assert scores[model][target].rmse == pytest.approx(printed["rmse"], rel=2e-5, abs=1e-4)
+            assert scores[model][target].r2 == pytest.approx(printed["r2"], rel=2e-5, abs=1e-4)
 
 
 def test_appendix_b_features_have_no_resilient_modulus():

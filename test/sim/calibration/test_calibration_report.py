@@ -66,7 +66,7 @@ def test_report_folder(small_training, appendix, tmp_path):
         assert f"]({paths[name].name})" in markdown
 
 
-def test_markdown_from_appendix_only():
+def test_figures_without_results_hold_only_the_thesis_table():
     figures = calibration_figures()
     text = calibration_markdown(figures)
     assert text.startswith("# Calibration model")
