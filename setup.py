@@ -34,7 +34,8 @@ setup(
             "models/model_card.json",
             "models/dragnet_bundled.toml",
             "sample_data/stereo_cycle/*",
-        ]
+        ],
+        "dragline_sim": ["calibration/data/*.csv"],
     },
     install_requires=["setuptools"],
     zip_safe=False,

@@ -25,6 +25,11 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
         "main",
         "bucket-fill runs, experiments, comparison and the Newlands validation",
     ),
+    "calibrate": (
+        "dragline_sim.calibration.cli",
+        "main",
+        "the XGBoost calibration of DEM micro-parameters (thesis 3.2)",
+    ),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
     "sample-bag": ("dragline_perception.bags.sample", "main", "write a stereo sample bag"),
