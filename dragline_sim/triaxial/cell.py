@@ -1,4 +1,4 @@
-"""The triaxial cell: six frictionless walls around the specimen, their servos and readings.
+"""The triaxial cell: six walls (frictionless by default) around the specimen, servos, readings.
 
 The walls are the engine's planes in :func:`dragline_sim.dem.boundaries.box_walls` order,
 ``min_x, max_x, min_y, max_y, min_z, max_z``; z is the axial direction. A wall's stress is the
