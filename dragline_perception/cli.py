@@ -23,12 +23,12 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "bucket": (
         "dragline_sim.bucket.cli",
         "main",
-        "bucket-fill runs, experiments, comparison and the Newlands validation",
+        "bucket-fill model: runs, experiments, validation",
     ),
     "calibrate": (
         "dragline_sim.calibration.cli",
         "main",
-        "the XGBoost calibration of DEM micro-parameters (thesis 3.2)",
+        "XGBoost calibration of DEM parameters (thesis 3.2)",
     ),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
