@@ -56,5 +56,6 @@ def test_a_clearly_worse_design_is_significantly_different(comparisons) -> None:
 def test_both_designs_dragged_through_the_same_beds(comparisons) -> None:
     _, _, out = comparisons
     beds = sorted(p.name for p in (out / "worse" / "beds").iterdir())
-    assert beds == ["seed0", "seed1", "seed2"]
+    assert beds == ["packings", "seed0", "seed1", "seed2"]  # one deposit per seed, shared
+    assert len(list((out / "worse" / "beds" / "packings").iterdir())) == 3
     assert not (out / "worse" / "A_seed0" / "bed.npz").exists()
