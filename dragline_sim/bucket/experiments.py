@@ -337,9 +337,9 @@ ASSESSMENTS = {
 
 
 def _plot(path: Path, runs: list[dict], name: str) -> None:
-    from dragline_sim.bucket.plots import _pyplot, _save
+    from dragline_sim.bucket.plots import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
     if name == "zones" and runs:
         from dragline_sim.bucket.measure import ZONE_NAMES
@@ -361,7 +361,7 @@ def _plot(path: Path, runs: list[dict], name: str) -> None:
         axis.set_xlabel("drag distance (m)")
         axis.legend(fontsize=8)
         axis.grid(alpha=0.3)
-    _save(fig, path, plt)
+    save_figure(fig, path, plt)
 
 
 def _write_report(path: Path, experiment: Experiment, runs: list[dict], findings: list[dict]):

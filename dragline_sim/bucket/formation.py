@@ -139,6 +139,29 @@ class BinSpec:
         return np.array([0.0, -0.5 * width, 0.0]), np.array([length, 0.5 * width, depth])
 
 
+def _save_npz(path: str | Path, **arrays) -> Path:
+    """Write ``arrays`` to ``path`` through a temporary file, so a kill never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+    return path
+
+
+def _bed_simulation(spec, position, radius, density, lo, hi, threads, velocity=None):
+    """The bed in its bin (floor and four walls), as deposition and calibration step it."""
+    return Simulation(
+        position,
+        radius,
+        density,
+        ball_model=spec.ball_model(),
+        velocity=velocity,
+        planes=box_walls(lo, hi),
+        threads=threads,
+    )
+
+
 @dataclass(frozen=True)
 class CalibrationStep:
     """One measurement of the bulk-density calibration."""
@@ -170,10 +193,8 @@ class Bed:
         return self.particle_density_kg_per_m3 * 4.0 / 3.0 * math.pi * self.radius**3
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez(
-            tmp,
+        return _save_npz(
+            path,
             position=self.position,
             velocity=self.velocity,
             radius=self.radius,
@@ -189,8 +210,6 @@ class Bed:
             ).reshape(-1, 4),
             settle_steps=self.settle_steps,
         )
-        tmp.replace(path)
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> Bed:
@@ -275,19 +294,14 @@ class Packing:
     steps: int
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez(
-            tmp,
+        return _save_npz(
+            path,
             position=self.position,
             velocity=self.velocity,
             radius=self.radius,
             particle_density=self.particle_density_kg_per_m3,
             steps=self.steps,
         )
-        tmp.replace(path)
-        return path
 
     @classmethod
     def load(cls, path: str | Path) -> Packing:
@@ -333,14 +347,7 @@ def deposit(
     area = float((hi[0] - lo[0]) * (hi[1] - lo[1]))
     top[2] = lo[2] + max(float(np.sum(4.0 / 3.0 * math.pi * radii**3)) / (0.25 * area), hi[2])
     position = insert_random(radii, lo, top, rng)
-    sim = Simulation(
-        position,
-        radii,
-        density,
-        ball_model=spec.ball_model(),
-        planes=box_walls(lo, hi),
-        threads=threads,
-    )
+    sim = _bed_simulation(spec, position, radii, density, lo, hi, threads)
     landed = 2.0 * settle_speed_m_per_s  # most of the bed at rest: the fall is over
     while sim.step_count < LANDING_MAX_STEPS:
         sim.step(500)
@@ -403,15 +410,7 @@ def build_bed(
     criteria = _criteria(settle_speed_m_per_s)
     density = packing.particle_density_kg_per_m3
     radii = packing.radius
-    sim = Simulation(
-        packing.position,
-        radii,
-        density,
-        ball_model=spec.ball_model(),
-        velocity=packing.velocity,
-        planes=box_walls(lo, hi),
-        threads=threads,
-    )
+    sim = _bed_simulation(spec, packing.position, radii, density, lo, hi, threads, packing.velocity)
     steps = packing.steps
     history: list[CalibrationStep] = []
     target = spec.bulk_density_kg_per_m3
@@ -437,14 +436,8 @@ def build_bed(
             )
         density *= target / step.bulk_density_kg_per_m3
         # the same packing with the new particle density, re-settled under its new weight
-        sim = Simulation(
-            sim.position,
-            sim.radius,
-            density,
-            ball_model=spec.ball_model(),
-            velocity=sim.velocity,
-            planes=box_walls(lo, hi),
-            threads=threads,
+        sim = _bed_simulation(
+            spec, sim.position, sim.radius, density, lo, hi, threads, sim.velocity
         )
         steps += settle_damped(sim, criteria, progress)
     surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())

@@ -9,7 +9,7 @@ import numpy as np
 from dragline_sim.bucket.measure import ZONE_NAMES
 
 
-def _pyplot():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,7 +24,7 @@ def plot_run(folder: str | Path) -> list[Path]:
 
     folder = Path(folder)
     s = read_timeseries(folder / "timeseries.csv")
-    plt = _pyplot()
+    plt = pyplot()
     written = []
     distance = s["drag_distance_m"]
 
@@ -37,7 +37,7 @@ def plot_run(folder: str | Path) -> list[Path]:
     twin.set_ylabel("fill factor (of rated capacity)", color="tab:orange")
     ax.set_title("Filling curve")
     ax.grid(alpha=0.3)
-    written.append(_save(fig, folder / "filling_curve.png", plt))
+    written.append(save_figure(fig, folder / "filling_curve.png", plt))
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.plot(distance, s["drag_force_contact_n"] / 1e3, label="contact forces on the bucket")
@@ -47,7 +47,7 @@ def plot_run(folder: str | Path) -> list[Path]:
     ax.set_ylabel("drag force (kN)")
     ax.legend()
     ax.grid(alpha=0.3)
-    written.append(_save(fig, folder / "forces.png", plt))
+    written.append(save_figure(fig, folder / "forces.png", plt))
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0), sharey=True)
     for k, name in enumerate(ZONE_NAMES):
@@ -60,11 +60,11 @@ def plot_run(folder: str | Path) -> list[Path]:
         axis.legend(fontsize=8)
         axis.grid(alpha=0.3)
     axes[0].set_ylabel("zone density (t/m^3)")
-    written.append(_save(fig, folder / "zones.png", plt))
+    written.append(save_figure(fig, folder / "zones.png", plt))
     return written
 
 
-def _save(fig, path: Path, plt) -> Path:
+def save_figure(fig, path: Path, plt) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -75,7 +75,7 @@ def plot_payload_against_density(path: Path, field, simulated, fit) -> Path:
     """Figure 3.30 of the thesis: field payloads, this model's runs and the field's best fit.
 
     field, simulated: (density kg/m^3, payload t) arrays (N, 2); fit: (slope, intercept)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     field, simulated = np.asarray(field), np.asarray(simulated)
     ax.scatter(field[:, 0], field[:, 1], label="field (O'Beirne, Table 3.6)", color="k")
@@ -83,13 +83,11 @@ def plot_payload_against_density(path: Path, field, simulated, fit) -> Path:
         ax.scatter(
             simulated[:, 0], simulated[:, 1], label="this model", color="tab:blue", marker="s"
         )
-    grid = np.linspace(
-        min(field[:, 0].min(), *(simulated[:, 0] if len(simulated) else [])) - 20,
-        max(field[:, 0].max(), *(simulated[:, 0] if len(simulated) else [])) + 20,
-    )
+    densities = np.concatenate([field[:, 0], simulated.reshape(-1, 2)[:, 0]])
+    grid = np.linspace(densities.min() - 20, densities.max() + 20)
     ax.plot(grid, fit[0] * grid + fit[1], color="k", ls="--", label="field linear best fit")
     ax.set_xlabel("bulk density (kg/m^3)")
     ax.set_ylabel("payload (t)")
     ax.legend()
     ax.grid(alpha=0.3)
-    return _save(fig, path, plt)
+    return save_figure(fig, path, plt)

@@ -277,10 +277,10 @@ def write_report(report_dir: Path, base: BucketScenario, summaries: list[dict], 
 
 
 def _plot_filling_curves(path: Path, summaries: list[dict]) -> None:
-    from dragline_sim.bucket.plots import _pyplot, _save
+    from dragline_sim.bucket.plots import pyplot, save_figure
     from dragline_sim.bucket.run import read_timeseries
 
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for s in summaries:
         series = read_timeseries(Path(s["folder"]) / "timeseries.csv")
@@ -293,4 +293,4 @@ def _plot_filling_curves(path: Path, summaries: list[dict]) -> None:
     ax.set_ylabel("payload (t)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    _save(fig, path, plt)
+    save_figure(fig, path, plt)
