@@ -34,7 +34,10 @@ P_INCREMENTAL_NORMAL = 10  # 1: incremental normal spring, 0: absolute (3.12)
 P_NO_TENSION_NORMAL_DASHPOT = 11  # 1: "no-tension normal", 0: "full normal" (3.13)
 P_SLIP_CUT_SHEAR_DASHPOT = 12  # 1: "slip-cut", 0: "full shear" (3.13)
 P_FRICTION_ON_TOTAL_NORMAL = 13  # 1: Coulomb limit mu |F_n^l + F_n^d| (LIGGGHTS); 0: mu F_n^l
-N_PARAMS = 14
+P_ROLLING_FRICTION = 14  # mu_r (-): rolling moment limit mu_r R_r F_n^l; 0 = no rolling resistance
+P_ROLLING_DAMPING_RATIO = 15  # eta_r (-): rolling dashpot as a fraction of critical
+P_ROLLING_STIFFNESS_FACTOR = 16  # k_r = factor k_n mu_r^2 R_r^2 (2.25 in 3-D, Ai et al. 2011)
+N_PARAMS = 17
 
 # --- contact history: one row per contact, float64 columns -----------------------------------
 HISTORY_FIELDS = (
@@ -46,6 +49,14 @@ H_NORMAL_FORCE = 3  # linear normal force magnitude (N), for the incremental nor
 H_OVERLAP = 4  # overlap at the previous step (m); negative = gap; NaN = no previous step
 H_DASHPOT = 5  # 5..7: dashpot force on body 1 at the last step (N), for the work integral
 N_HISTORY = 8
+
+# --- rolling-resistance history: one row per contact, kept beside the contact history so
+# that models without rolling resistance touch no extra memory (see rolling_resistance) ----
+ROLLING_FIELDS = ("spring_x", "spring_y", "spring_z", "dashpot_x", "dashpot_y", "dashpot_z")
+R_SPRING = 0  # 0..2: rolling spring moment on body 1 (N m)
+R_DASHPOT = 3  # 3..5: rolling dashpot moment on body 1 at the last step (N m)
+N_ROLLING = 6
+ROLLING_STIFFNESS_FACTOR_3D = 2.25  # Ai et al. (2011), eq. 13, for 3-D assemblies
 
 
 def new_history(n: int) -> np.ndarray:
@@ -81,6 +92,9 @@ class LinearContactModel:
     normal_dashpot: str = "full"  # "full" | "no_tension"
     shear_dashpot: str = "full"  # "full" | "slip_cut"
     friction_limit: str = "linear"  # "linear": mu F_n^l (PFC, eq. 3.12) | "total": mu |F_n|
+    rolling_friction: float = 0.0  # mu_r: type-C rolling resistance (Ai et al. 2011); 0 = off
+    rolling_damping_ratio: float = 0.0  # eta_r: rolling dashpot, fraction of critical
+    rolling_stiffness_factor: float = ROLLING_STIFFNESS_FACTOR_3D
 
     def __post_init__(self) -> None:
         by_modulus = self.effective_modulus is not None
@@ -106,6 +120,18 @@ class LinearContactModel:
             value = getattr(self, name)
             if not 0 <= value < 1:
                 raise ConfigError(f"{name} must be in [0, 1), got {value}")
+        if not (self.rolling_friction >= 0 and math.isfinite(self.rolling_friction)):
+            raise ConfigError(
+                f"rolling_friction must be >= 0 and finite, got {self.rolling_friction}"
+            )
+        if not 0 <= self.rolling_damping_ratio < 1:
+            raise ConfigError(
+                f"rolling_damping_ratio must be in [0, 1), got {self.rolling_damping_ratio}"
+            )
+        if not (self.rolling_stiffness_factor > 0 and math.isfinite(self.rolling_stiffness_factor)):
+            raise ConfigError(
+                f"rolling_stiffness_factor must be positive, got {self.rolling_stiffness_factor}"
+            )
         for name in ("normal_damping_rate", "shear_damping_rate"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -150,7 +176,14 @@ class LinearContactModel:
         p[P_NO_TENSION_NORMAL_DASHPOT] = 1.0 if self.normal_dashpot == "no_tension" else 0.0
         p[P_SLIP_CUT_SHEAR_DASHPOT] = 1.0 if self.shear_dashpot == "slip_cut" else 0.0
         p[P_FRICTION_ON_TOTAL_NORMAL] = 1.0 if self.friction_limit == "total" else 0.0
+        p[P_ROLLING_FRICTION] = self.rolling_friction
+        p[P_ROLLING_DAMPING_RATIO] = self.rolling_damping_ratio
+        p[P_ROLLING_STIFFNESS_FACTOR] = self.rolling_stiffness_factor
         return p
+
+    @property
+    def has_rolling_resistance(self) -> bool:
+        return self.rolling_friction > 0.0
 
     def self_stiffness(self, radius: np.ndarray, facet: bool = False) -> np.ndarray:
         """Largest of (k_n, k_s) (N/m) per ball (N,) against an equal ball, or against a facet."""
@@ -177,6 +210,7 @@ def params_tuple(params: np.ndarray) -> tuple:
     return (
         params[0], params[1], params[2], params[3], params[4], params[5], params[6],
         params[7], params[8], params[9], params[10], params[11], params[12], params[13],
+        params[14], params[15], params[16],
     )  # fmt: skip
 
 
@@ -391,3 +425,131 @@ def spring_energy(
         sx, sy, sz = history[row, H_SHEAR], history[row, H_SHEAR + 1], history[row, H_SHEAR + 2]
         energy += 0.5 * (sx * sx + sy * sy + sz * sz) / ks
     return energy
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def linear_normal_force(params, history, row: int, radius_1: float, radius_2: float) -> float:
+    """F_n^l (N, >= 0) of contact ``row`` at its last force evaluation; 0 when apart."""
+    overlap = history[row, H_OVERLAP]
+    if not overlap > 0.0:
+        return 0.0
+    if params[P_INCREMENTAL_NORMAL] != 0.0:
+        return history[row, H_NORMAL_FORCE]
+    kn, _ = contact_stiffness(params, radius_1, radius_2)
+    return kn * overlap
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def rolling_spring_energy(params, kn: float, rolling_radius: float, rolling, row: int) -> float:
+    """Energy (J) in the rolling spring of contact ``row``: |M^k|^2 / 2 k_r."""
+    mu_r = params[P_ROLLING_FRICTION]
+    kr = params[P_ROLLING_STIFFNESS_FACTOR] * kn * (mu_r * rolling_radius) ** 2
+    if not kr > 0.0:
+        return 0.0
+    mx, my, mz = rolling[row, R_SPRING], rolling[row, R_SPRING + 1], rolling[row, R_SPRING + 2]
+    return 0.5 * (mx * mx + my * my + mz * mz) / kr
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def rolling_resistance(
+    fn_linear: float,
+    nx: float,
+    ny: float,
+    nz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    kn: float,
+    rolling_radius: float,
+    rolling_inertia: float,
+    params: np.ndarray,
+    rolling: np.ndarray,
+    row: int,
+    dt: float,
+) -> tuple:
+    """The type-C (elastic-plastic spring-dashpot) rolling resistance of Ai et al. (2011) for
+    one contact; updates row ``row`` of ``rolling`` (M, N_ROLLING).
+
+    fn_linear: linear normal force (N, >= 0; 0 when apart: the row is cleared); (nx, ny, nz):
+    unit normal; (wx, wy, wz): angular velocity of body 1 relative to body 2 (rad/s), whose
+    part about the normal (twisting) is left free; kn: normal stiffness (N/m);
+    rolling_radius R_r = R1 R2/(R1 + R2) (R1 against a facet); rolling_inertia I_r (kg m^2).
+
+    Spring: M^k += -k_r dtheta_r with k_r = factor k_n mu_r^2 R_r^2, capped at the full
+    mobilisation moment M_m = mu_r R_r F_n^l (eq. 11-14). Dashpot: M^d = -eta_r 2 sqrt(I_r k_r)
+    omega_r while the spring is below the cap, none at full mobilisation (f = 0, eq. 16).
+    One addition to Ai et al.: the dashpot is shrunk so that |M^k + M^d| never exceeds M_m
+    (the rolling moment is a normal force off-centre by at most mu_r R_r). Without it, the
+    first step of a contact that forms with a fast relative spin (the spring still empty)
+    brakes with the full dashpot, which for a rolling sphere is a thousand times M_m.
+
+    Returns (mx, my, mz, plastic_work, dashpot_work): the moment on body 1 (N m; body 2 takes
+    minus it) and this step's dissipation (J, >= 0), booked like the shear spring's slip
+    and dashpot work so that the energy balance still closes.
+    """
+    mu_r = params[P_ROLLING_FRICTION]
+    kr = params[P_ROLLING_STIFFNESS_FACTOR] * kn * (mu_r * rolling_radius) ** 2
+    if not fn_linear > 0.0:  # apart: a spring still loaded releases its energy (as slip)
+        released = rolling_spring_energy(params, kn, rolling_radius, rolling, row)
+        for f in range(N_ROLLING):
+            rolling[row, f] = 0.0
+        return 0.0, 0.0, 0.0, released, 0.0
+    # relative rolling: the part of the relative spin about axes in the contact plane
+    wn = wx * nx + wy * ny + wz * nz
+    rx, ry, rz = wx - wn * nx, wy - wn * ny, wz - wn * nz
+    # last step's spring moment, turned into the current contact plane keeping its size
+    mx, my, mz = rolling[row, R_SPRING], rolling[row, R_SPRING + 1], rolling[row, R_SPRING + 2]
+    old2 = mx * mx + my * my + mz * mz
+    if old2 > 0.0:
+        mn = mx * nx + my * ny + mz * nz
+        mx, my, mz = mx - mn * nx, my - mn * ny, mz - mn * nz
+        new2 = mx * mx + my * my + mz * mz
+        if new2 > 0.0:
+            s = math.sqrt(old2 / new2)
+            mx, my, mz = mx * s, my * s, mz * s
+    old_x, old_y, old_z = mx, my, mz
+    dthx, dthy, dthz = rx * dt, ry * dt, rz * dt
+    mx -= kr * dthx
+    my -= kr * dthy
+    mz -= kr * dthz
+    limit = mu_r * rolling_radius * fn_linear
+    trial2 = mx * mx + my * my + mz * mz
+    plastic_work = 0.0
+    mobilised = trial2 > limit * limit
+    if mobilised:
+        s = limit / math.sqrt(trial2)
+        mx, my, mz = mx * s, my * s, mz * s
+        # the part of the rotation the spring did not take up turned plastically
+        px = dthx + (mx - old_x) / kr
+        py = dthy + (my - old_y) / kr
+        pz = dthz + (mz - old_z) / kr
+        plastic_work = -0.5 * ((old_x + mx) * px + (old_y + my) * py + (old_z + mz) * pz)
+    rolling[row, R_SPRING] = mx
+    rolling[row, R_SPRING + 1] = my
+    rolling[row, R_SPRING + 2] = mz
+    cr = 0.0
+    if not mobilised and params[P_ROLLING_DAMPING_RATIO] != 0.0:
+        cr = 2.0 * params[P_ROLLING_DAMPING_RATIO] * math.sqrt(rolling_inertia * kr)
+    dx, dy, dz = -cr * rx, -cr * ry, -cr * rz
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 > 0.0:
+        # cap the total at the mobilisation moment: shrink the dashpot (keeping its direction,
+        # so it still dissipates) to the root s of |M^k + s M^d| = M_m in [0, 1]
+        md = mx * dx + my * dy + mz * dz
+        m2 = mx * mx + my * my + mz * mz
+        if m2 + 2.0 * md + d2 > limit * limit:
+            s = (-md + math.sqrt(max(md * md - d2 * (m2 - limit * limit), 0.0))) / d2
+            dx, dy, dz = dx * s, dy * s, dz * s
+    dashpot_work = (
+        -0.5
+        * dt
+        * (
+            (dx + rolling[row, R_DASHPOT]) * rx
+            + (dy + rolling[row, R_DASHPOT + 1]) * ry
+            + (dz + rolling[row, R_DASHPOT + 2]) * rz
+        )
+    )
+    rolling[row, R_DASHPOT] = dx
+    rolling[row, R_DASHPOT + 1] = dy
+    rolling[row, R_DASHPOT + 2] = dz
+    return mx + dx, my + dy, mz + dz, plastic_work, dashpot_work

@@ -28,7 +28,13 @@ import numpy as np
 
 from dragline_sim.dem import forces, integrate, neighbours
 from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh, servo_velocity
-from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY, LinearContactModel, new_history
+from dragline_sim.dem.contact import (
+    H_OVERLAP,
+    N_HISTORY,
+    N_ROLLING,
+    LinearContactModel,
+    new_history,
+)
 from dragline_sim.errors import (
     CheckpointError,
     ConfigError,
@@ -36,14 +42,15 @@ from dragline_sim.errors import (
     SimulationBlowUpError,
 )
 
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3  # 3: rolling-resistance histories (version 2 files load without)
 
 # Arrays that make up the dynamic state; a checkpoint stores exactly these.
 _STATE_ARRAYS = (
     "position", "velocity", "spin", "radius", "mass", "inertia", "force", "torque",
     "row_start", "pair_j", "col_start", "col_pair", "history", "position_at_build",
     "mesh_vertices_at_build", "cand_start", "cand_tri", "near_boundary",
-    "slot_key", "slot_history", "slot_normal", "slot_body", "slot_force", "slot_point",
+    "rolling", "slot_key", "slot_history", "slot_rolling", "slot_normal", "slot_body",
+    "slot_force", "slot_point",
     "slip_work", "dashpot_work", "boundary_work",
     "plane_point", "plane_normal", "plane_velocity", "plane_point_at_build",
 )  # fmt: skip
@@ -138,11 +145,13 @@ class Simulation:
 
         self.slot_key = np.full((n, facet_slots), forces.KEY_EMPTY, dtype=np.int64)
         self.slot_history = np.zeros((n, facet_slots, N_HISTORY))
+        self.slot_rolling = np.zeros((n, facet_slots, N_ROLLING))
         self.slot_normal = np.zeros((n, facet_slots, 3))
         self.slot_body = np.full((n, facet_slots), -1, dtype=np.int64)
         self.slot_force = np.zeros((n, facet_slots, 3))
         self.slot_point = np.zeros((n, facet_slots, 3))
         self.history = new_history(0)
+        self.rolling = np.zeros((0, N_ROLLING))
         self._rebuild(first=True)
         self._compute_forces(dt=0.0)  # forces at t = 0: springs as given, no increment yet
         self._apply_servos()
@@ -240,10 +249,17 @@ class Simulation:
         )
         if first:
             self.history = new_history(len(pair_j))
+            self.rolling = np.zeros((len(pair_j), N_ROLLING))
         else:
             self.history = neighbours.carry_history(
                 self.row_start, self.pair_j, self.history, row_start, pair_j
             )
+            if self.ball_model.has_rolling_resistance:
+                self.rolling = neighbours.carry_rows(
+                    self.row_start, self.pair_j, self.rolling, row_start, pair_j, -1
+                )
+            else:
+                self.rolling = np.zeros((len(pair_j), N_ROLLING))
         self.row_start, self.pair_j, self.col_start, self.col_pair = (
             row_start,
             pair_j,
@@ -290,6 +306,12 @@ class Simulation:
             self._pair_torque_j, self.force, self.torque, self.slip_work,
             self.dashpot_work,
         )  # fmt: skip
+        if self.ball_model.has_rolling_resistance:
+            forces.pair_rolling_resistance(
+                self.position, self.spin, self.radius, self.mass, self.inertia, self.row_start,
+                self.pair_j, self._pair_slot, self.history, self.rolling, self._ball_params, dt,
+                self._pair_torque_j, self.torque, self.slip_work, self.dashpot_work,
+            )  # fmt: skip
         if len(self.plane_point) or len(self._faces):
             errors = forces.facet_forces(
                 self.position,
@@ -318,10 +340,12 @@ class Simulation:
                 self._body_params,
                 self.slot_key,
                 self.slot_history,
+                self.slot_rolling,
                 self.slot_normal,
                 self.slot_body,
                 self.slot_force,
                 self.slot_point,
+                self.inertia,
                 self.force,
                 self.torque,
                 self.slip_work,
@@ -461,10 +485,11 @@ class Simulation:
     # --- observables ------------------------------------------------------------------------
     def strain_energy(self) -> np.ndarray:
         """Energy (J) stored in each particle's contact springs (N,), eq. 3.15: its ball-ball
-        pairs as first body, and its boundary contacts."""
+        pairs as first body, and its boundary contacts (rolling springs included)."""
         return forces.contact_strain_energy(
-            self.radius, self.row_start, self.pair_j, self.history, self._ball_params,
-            self.slot_body, self.slot_history, self._body_params,
+            self.radius, self.row_start, self.pair_j, self.history, self.rolling,
+            self._ball_params, self.slot_body, self.slot_history, self.slot_rolling,
+            self._body_params,
         )  # fmt: skip
 
     def energies(self) -> dict[str, float]:
@@ -580,8 +605,12 @@ class Simulation:
             meta = json.loads(arrays.pop("meta_json").tobytes().decode())
         except (KeyError, ValueError) as err:
             raise CheckpointError(f"{path} is not a dragline checkpoint (no metadata)") from err
-        if meta.get("version") != CHECKPOINT_VERSION:
+        if meta.get("version") not in (2, CHECKPOINT_VERSION):
             raise CheckpointError(f"{path}: checkpoint version {meta.get('version')} unsupported")
+        if meta["version"] == 2 and "slot_history" in arrays and "pair_j" in arrays:
+            # written before rolling resistance: its (absent) histories were all zero
+            arrays["rolling"] = np.zeros((len(arrays["pair_j"]), N_ROLLING))
+            arrays["slot_rolling"] = np.zeros((*arrays["slot_history"].shape[:2], N_ROLLING))
         missing = [name for name in _STATE_ARRAYS if name not in arrays]
         if missing:
             raise CheckpointError(f"{path} lacks arrays {missing}: truncated or foreign file")

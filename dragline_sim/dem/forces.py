@@ -18,8 +18,16 @@ from numba import njit, prange
 from dragline_sim.dem.contact import (
     H_OVERLAP,
     N_HISTORY,
+    N_ROLLING,
+    P_ROLLING_FRICTION,
+    R_DASHPOT,
+    R_SPRING,
+    contact_stiffness,
     linear_contact_force,
+    linear_normal_force,
     params_tuple,
+    rolling_resistance,
+    rolling_spring_energy,
     spring_energy,
 )
 from dragline_sim.dem.geometry import FEATURE_EDGE_AB, FEATURE_FACE, closest_point_on_triangle
@@ -168,6 +176,96 @@ def pair_forces(
         dashpot_work[i] += e_dashpot
 
 
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def pair_rolling_resistance(
+    position,
+    spin,
+    radius,
+    mass,
+    inertia,
+    row_start,
+    pair_j,
+    pair_slot,
+    history,
+    rolling,
+    params,
+    dt,
+    pair_torque_j,
+    torque,
+    slip_work,
+    dashpot_work,
+):
+    """Rolling resistance (:func:`~dragline_sim.dem.contact.rolling_resistance`) of the
+    ball-ball pairs, after :func:`pair_forces` and before the j-side shares are gathered: adds
+    each pair's moment to torque (N, 3) of i and minus it to pair_torque_j (P, 3) of j, and its
+    plastic and dashpot work to slip_work/dashpot_work (N,). rolling (P, N_ROLLING) follows the
+    pair list like the contact history. Run only for a model with rolling_friction > 0."""
+    n = position.shape[0]
+    for i in prange(n):
+        ri = radius[i]
+        inertia_i = inertia[i] + mass[i] * ri * ri  # about the contact point
+        e_plastic = 0.0
+        e_dashpot = 0.0
+        tix, tiy, tiz = 0.0, 0.0, 0.0
+        for p in range(row_start[i], row_start[i + 1]):
+            j = pair_j[p]
+            rj = radius[j]
+            fn = linear_normal_force(params, history, p, ri, rj)
+            if not fn > 0.0:
+                if (
+                    rolling[p, R_SPRING] != 0.0
+                    or rolling[p, R_SPRING + 1] != 0.0
+                    or rolling[p, R_SPRING + 2] != 0.0
+                    or rolling[p, R_DASHPOT] != 0.0
+                    or rolling[p, R_DASHPOT + 1] != 0.0
+                    or rolling[p, R_DASHPOT + 2] != 0.0
+                ):  # the pair just parted: clear its row, book what the spring held
+                    kn, _ = contact_stiffness(params, ri, rj)
+                    _, _, _, released, _ = rolling_resistance(
+                        0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, kn, ri * rj / (ri + rj), 1.0,
+                        params, rolling, p, dt,
+                    )  # fmt: skip
+                    e_plastic += released
+                continue
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            dz = position[j, 2] - position[i, 2]
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            nx, ny, nz = dx / dist, dy / dist, dz / dist
+            kn, _ = contact_stiffness(params, ri, rj)
+            inertia_j = inertia[j] + mass[j] * rj * rj
+            mx, my, mz, plastic, dashpot = rolling_resistance(
+                fn,
+                nx,
+                ny,
+                nz,
+                spin[i, 0] - spin[j, 0],
+                spin[i, 1] - spin[j, 1],
+                spin[i, 2] - spin[j, 2],
+                kn,
+                ri * rj / (ri + rj),
+                inertia_i * inertia_j / (inertia_i + inertia_j),
+                params,
+                rolling,
+                p,
+                dt,
+            )
+            tix += mx
+            tiy += my
+            tiz += mz
+            c = pair_slot[p]
+            pair_torque_j[c, 0] -= mx
+            pair_torque_j[c, 1] -= my
+            pair_torque_j[c, 2] -= mz
+            e_plastic += plastic
+            e_dashpot += dashpot
+        torque[i, 0] += tix
+        torque[i, 1] += tiy
+        torque[i, 2] += tiz
+        slip_work[i] += e_plastic
+        dashpot_work[i] += e_dashpot
+
+
 @njit(cache=True, inline="always")
 def _tri_vertices(vertices, faces, t):
     return vertices[faces[t, 0]], vertices[faces[t, 1]], vertices[faces[t, 2]]
@@ -209,10 +307,12 @@ def facet_forces(
     body_params,
     slot_key,
     slot_history,
+    slot_rolling,
     slot_normal,
     slot_body,
     slot_force,
     slot_point,
+    inertia,
     force,
     torque,
     slip_work,
@@ -228,8 +328,10 @@ def facet_forces(
     Planes are bodies 0..W-1 and meshes W..W+M-1 (rows of body_params (B, N_PARAMS)).
     near_boundary (N,) bool, from the last neighbour rebuild, marks the balls that may touch a
     plane or have mesh candidates; the others are skipped.
-    Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), normal (N, S, 3),
+    Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), rolling history
+    (N, S, N_ROLLING; used by bodies whose model has rolling resistance), normal (N, S, 3),
     body (N, S), force on the body (N, S, 3) and contact point (N, S, 3) for body resultants.
+    inertia (N,): moments of inertia of the balls, for the rolling dashpot.
     Adds the facet forces/torques to force/torque (N, 3), and accumulates slip, dashpot and
     boundary work (N,) (J). ``threads``: an upper bound of Numba
     thread ids (``numba.config.NUMBA_NUM_THREADS``), for per-thread scratch rows. Returns an
@@ -253,6 +355,8 @@ def facet_forces(
     scratch_used = np.empty((threads, n_slots), dtype=np.bool_)
     scratch_body_old = np.empty((threads, n_slots), dtype=np.int64)
     scratch_history = np.empty((threads, n_slots, N_HISTORY))
+    scratch_old_rolling = np.empty((threads, n_slots, N_ROLLING))
+    scratch_rolling = np.empty((threads, n_slots, N_ROLLING))
     cand_kind = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
     cand_id = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
     cand_face = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
@@ -395,18 +499,24 @@ def facet_forces(
         old_normal = scratch_old_normal[tid]
         old_body = scratch_body_old[tid]
         old_used = scratch_used[tid]
+        old_rolling = scratch_old_rolling[tid]
         for o in range(n_old):
             old_key[o] = slot_key[i, o]
             old_body[o] = slot_body[i, o]
             old_used[o] = False
             for f in range(N_HISTORY):
                 old_history[o, f] = slot_history[i, o, f]
+            for f in range(N_ROLLING):
+                old_rolling[o, f] = slot_rolling[i, o, f]
             for d in range(3):
                 old_normal[o, d] = slot_normal[i, o, d]
         hist = scratch_history[tid]
+        roll = scratch_rolling[tid]
         for k in range(count):
             for f in range(N_HISTORY):
                 hist[k, f] = 0.0
+            for f in range(N_ROLLING):
+                roll[k, f] = 0.0
             hist[k, H_OVERLAP] = math.nan
             match = -1
             for o in range(n_old):
@@ -431,6 +541,8 @@ def facet_forces(
                 old_used[match] = True
                 for f in range(N_HISTORY):
                     hist[k, f] = old_history[match, f]
+                for f in range(N_ROLLING):
+                    roll[k, f] = old_rolling[match, f]
         e_slip = 0.0
         e_dashpot = 0.0
         e_boundary = 0.0
@@ -485,6 +597,36 @@ def facet_forces(
             e_slip += slip
             e_dashpot += dashpot
             e_boundary += (fx * bx + fy * by + fz * bz) * dt
+            if body_params[body, P_ROLLING_FRICTION] > 0.0:
+                if body < n_planes:
+                    sw0, sw1, sw2 = 0.0, 0.0, 0.0
+                else:
+                    sw0 = mesh_spin[body - n_planes, 0]
+                    sw1 = mesh_spin[body - n_planes, 1]
+                    sw2 = mesh_spin[body - n_planes, 2]
+                kn, _ = contact_stiffness(body_params[body], r, math.inf)
+                mx, my, mz, plastic, rdashpot = rolling_resistance(
+                    linear_normal_force(body_params[body], hist, k, r, math.inf),
+                    nx,
+                    ny,
+                    nz,
+                    w0 - sw0,
+                    w1 - sw1,
+                    w2 - sw2,
+                    kn,
+                    r,
+                    inertia[i] + mass[i] * r * r,
+                    body_params[body],
+                    roll,
+                    k,
+                    dt,
+                )
+                torque[i, 0] += mx
+                torque[i, 1] += my
+                torque[i, 2] += mz
+                e_slip += plastic
+                e_dashpot += rdashpot
+                e_boundary += (mx * sw0 + my * sw1 + mz * sw2) * dt
             slot_force[i, k, 0] = -fx
             slot_force[i, k, 1] = -fy
             slot_force[i, k, 2] = -fz
@@ -493,6 +635,8 @@ def facet_forces(
             slot_body[i, k] = new_body[k]
             for f in range(N_HISTORY):
                 slot_history[i, k, f] = hist[k, f]
+            for f in range(N_ROLLING):
+                slot_rolling[i, k, f] = roll[k, f]
             for d in range(3):
                 slot_normal[i, k, d] = new_n[k, d]
                 slot_point[i, k, d] = new_q[k, d]
@@ -570,20 +714,30 @@ def gather_pair_forces(col_start, pair_force, pair_torque_j, force, torque):
 
 
 @njit(cache=True, parallel=True)
-def contact_strain_energy(radius, row_start, pair_j, history, params, slot_body, slot_history,
-                          body_params):  # fmt: skip
+def contact_strain_energy(radius, row_start, pair_j, history, rolling, params, slot_body,
+                          slot_history, slot_rolling, body_params):  # fmt: skip
     """Spring energy (J) stored in each particle's contacts (N,): its ball-ball pairs as first
-    body, then its facet slots (eq. 3.15, from the histories of the last force evaluation).
-    Per particle, so that the engine's sum is the same for any number of threads."""
+    body, then its facet slots (eq. 3.15, from the histories of the last force evaluation),
+    with the rolling springs of models that have them. Per particle, so that the engine's sum
+    is the same for any number of threads."""
     n = radius.shape[0]
     energy = np.zeros(n)
+    ball_rolling = params[P_ROLLING_FRICTION] > 0.0
     for i in prange(n):
         e = 0.0
+        ri = radius[i]
         for p in range(row_start[i], row_start[i + 1]):
-            e += spring_energy(params, history, p, radius[i], radius[pair_j[p]])
+            rj = radius[pair_j[p]]
+            e += spring_energy(params, history, p, ri, rj)
+            if ball_rolling:
+                kn, _ = contact_stiffness(params, ri, rj)
+                e += rolling_spring_energy(params, kn, ri * rj / (ri + rj), rolling, p)
         for k in range(slot_body.shape[1]):
             b = slot_body[i, k]
             if b >= 0:
-                e += spring_energy(body_params[b], slot_history[i], k, radius[i], math.inf)
+                e += spring_energy(body_params[b], slot_history[i], k, ri, math.inf)
+                if body_params[b, P_ROLLING_FRICTION] > 0.0:
+                    kn, _ = contact_stiffness(body_params[b], ri, math.inf)
+                    e += rolling_spring_energy(body_params[b], kn, ri, slot_rolling[i], k)
         energy[i] = e
     return energy

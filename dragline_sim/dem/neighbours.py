@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dragline_sim.dem.contact import H_OVERLAP, N_HISTORY
+from dragline_sim.dem.contact import H_OVERLAP
 
 MAX_CELLS_PER_PARTICLE = 8  # the grid is coarsened rather than exceed this many cells per ball
 
@@ -139,14 +139,15 @@ def build_pair_list(position: np.ndarray, radius: np.ndarray, skin: float):
 
 
 @njit(cache=True, parallel=True)
-def carry_history(old_row_start, old_pair_j, old_history, new_row_start, new_pair_j):
-    """History rows for a new pair list: a pair present before keeps its row, others start fresh.
+def carry_rows(old_row_start, old_pair_j, old_rows, new_row_start, new_pair_j, fresh_column):
+    """Per-pair rows for a new pair list: a pair present before keeps its row, others start at
+    zero, with column ``fresh_column`` set to NaN (-1: none) to mark them as new.
 
-    Shapes: *_row_start (N+1,), *_pair_j (P,), old_history (P_old, N_HISTORY). Returns
-    (P_new, N_HISTORY).
+    Shapes: *_row_start (N+1,), *_pair_j (P,), old_rows (P_old, W). Returns (P_new, W).
     """
     n = new_row_start.shape[0] - 1
-    history = np.zeros((new_pair_j.shape[0], N_HISTORY))
+    width = old_rows.shape[1]
+    rows = np.zeros((new_pair_j.shape[0], width))
     for i in prange(n):
         lo0 = old_row_start[i]
         hi0 = old_row_start[i + 1]
@@ -160,11 +161,17 @@ def carry_history(old_row_start, old_pair_j, old_history, new_row_start, new_pai
                 else:
                     b = m
             if a < hi0 and old_pair_j[a] == j:
-                for f in range(N_HISTORY):
-                    history[p, f] = old_history[a, f]
-            else:
-                history[p, H_OVERLAP] = math.nan
-    return history
+                for f in range(width):
+                    rows[p, f] = old_rows[a, f]
+            elif fresh_column >= 0:
+                rows[p, fresh_column] = math.nan
+    return rows
+
+
+def carry_history(old_row_start, old_pair_j, old_history, new_row_start, new_pair_j):
+    """Contact history (P, N_HISTORY) for a new pair list; new pairs get a NaN overlap
+    ("no previous step")."""
+    return carry_rows(old_row_start, old_pair_j, old_history, new_row_start, new_pair_j, H_OVERLAP)
 
 
 @njit(cache=True, parallel=True)
