@@ -42,6 +42,7 @@ RANGAL = {
 }
 
 
+SURFACE_METHOD = "mass_level"  # how Bed.surface_z_m was measured (see surface_height)
 SETTLE_LOCAL_DAMPING = 0.3  # PFC-style local damping while a bed comes to rest (see settle_damped)
 LANDING_MAX_STEPS = 400_000
 
@@ -202,6 +203,7 @@ class Bed:
             bin_lo=self.bin_lo,
             bin_hi=self.bin_hi,
             surface_z=self.surface_z_m,
+            surface_method=SURFACE_METHOD,
             calibration=np.array(
                 [
                     [c.particle_density_kg_per_m3, *c.region_densities_kg_per_m3]
@@ -213,7 +215,15 @@ class Bed:
 
     @classmethod
     def load(cls, path: str | Path) -> Bed:
+        """Read a saved bed; one saved before the surface level was defined as it is now (by
+        the envelope of the particle tops) gets its surface measured again."""
         with np.load(path) as data:
+            surface = float(data["surface_z"])
+            if "surface_method" not in data.files or str(data["surface_method"]) != SURFACE_METHOD:
+                radius = data["radius"]
+                surface = surface_height(
+                    data["position"], radius, data["bin_lo"], data["bin_hi"], 2.0 * radius.max()
+                )
             return cls(
                 position=data["position"],
                 velocity=data["velocity"],
@@ -221,7 +231,7 @@ class Bed:
                 particle_density_kg_per_m3=float(data["particle_density"]),
                 bin_lo=data["bin_lo"],
                 bin_hi=data["bin_hi"],
-                surface_z_m=float(data["surface_z"]),
+                surface_z_m=surface,
                 calibration=[
                     CalibrationStep(float(row[0]), tuple(float(v) for v in row[1:]))
                     for row in data["calibration"]
@@ -230,19 +240,39 @@ class Bed:
             )
 
 
-def surface_height(position: np.ndarray, radius: np.ndarray, lo, hi, cell_m: float) -> float:
-    """Mean free-surface height (m): the highest particle top z + r in each column of a
-    ``cell_m`` grid over the bin floor, averaged over columns one cell away from the walls."""
+def surface_height(position: np.ndarray, radius: np.ndarray, lo, hi, margin_m: float) -> float:
+    """The bed's free-surface level (m), away from the walls (``margin_m`` from each side):
+    z_c + (solid volume above z_c per unit floor area) / phi_bulk, with z_c a plane inside
+    the bed (a quarter of its depth up) and phi_bulk the solid fraction between z_c and three
+    quarters of the depth. That is the height the material would reach at its own bulk
+    fraction, the half-fraction point of its top, as a surveyor's mean ground level.
+
+    Unlike the envelope of the particle tops it does not rise with the particle size (the
+    envelope of spheres 1.2 m across stands about half a diameter above the level), and the
+    ordered layers at the floor do not enter it.
+    """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    nx = max(1, int((hi[0] - lo[0]) / cell_m))
-    ny = max(1, int((hi[1] - lo[1]) / cell_m))
-    ix = np.clip(((position[:, 0] - lo[0]) / (hi[0] - lo[0]) * nx).astype(int), 0, nx - 1)
-    iy = np.clip(((position[:, 1] - lo[1]) / (hi[1] - lo[1]) * ny).astype(int), 0, ny - 1)
-    top = np.full((nx, ny), -np.inf)
-    np.maximum.at(top, (ix, iy), position[:, 2] + radius)
-    inner = top[1:-1, 1:-1] if nx > 2 and ny > 2 else top
-    inner = inner[np.isfinite(inner)]
-    return float(np.mean(inner)) if inner.size else float(np.max(position[:, 2] + radius))
+    position, radius = np.asarray(position, float), np.asarray(radius, float)
+    if len(radius) == 0:
+        return float(lo[2])
+    top = float((position[:, 2] + radius).max())
+    inner_lo = np.array([lo[0] + margin_m, lo[1] + margin_m, lo[2]])
+    inner_hi = np.array([hi[0] - margin_m, hi[1] - margin_m, top])
+    if np.any(inner_hi[:2] <= inner_lo[:2]):  # a bin too small for the margin: use all of it
+        inner_lo[:2], inner_hi[:2] = lo[:2], hi[:2]
+    area = float(np.prod(inner_hi[:2] - inner_lo[:2]))
+
+    def solid(z_lo: float, z_hi: float) -> float:
+        box_lo, box_hi = inner_lo.copy(), inner_hi.copy()
+        box_lo[2], box_hi[2] = z_lo, z_hi
+        return float(sphere_box_volume(position, radius, box_lo, box_hi).sum())
+
+    level = solid(lo[2], top) / area / 0.6  # depth, with a first guess of phi_bulk
+    for _ in range(3):
+        z_c, z_core = lo[2] + 0.25 * level, lo[2] + 0.75 * level
+        phi = solid(z_c, z_core) / (area * (z_core - z_c))
+        level = z_c - lo[2] + solid(z_c, top) / (area * phi)
+    return float(lo[2] + level)
 
 
 def calibration_regions(lo, hi, surface_z: float, side_m: float) -> list[tuple]:
@@ -415,7 +445,7 @@ def build_bed(
     history: list[CalibrationStep] = []
     target = spec.bulk_density_kg_per_m3
     for iteration in range(max_iterations):
-        surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())
+        surface = surface_height(sim.position, sim.radius, lo, hi, 2.0 * radii.max())
         regions = calibration_regions(lo, hi, surface, calibration_region_m)
         measured = tuple(region_density(sim.position, sim.radius, sim.mass, r) for r in regions)
         step = CalibrationStep(density, measured)
@@ -440,7 +470,7 @@ def build_bed(
             spec, sim.position, sim.radius, density, lo, hi, threads, sim.velocity
         )
         steps += settle_damped(sim, criteria, progress)
-    surface = surface_height(sim.position, sim.radius, lo, hi, 4.0 * radii.max())
+    surface = surface_height(sim.position, sim.radius, lo, hi, 2.0 * radii.max())
     return Bed(
         position=sim.position.copy(),
         velocity=sim.velocity.copy(),

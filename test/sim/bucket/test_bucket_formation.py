@@ -45,3 +45,26 @@ def test_two_densities_share_one_deposit_and_both_calibrate(tmp_path) -> None:
     assert len(beds[1500.0].radius) == len(beds[2000.0].radius)
     ratio = beds[2000.0].particle_density_kg_per_m3 / beds[1500.0].particle_density_kg_per_m3
     assert ratio == pytest.approx(2000 / 1500, rel=0.05)
+
+
+def test_surface_level_is_the_mass_equivalent_height_whatever_the_particle_size() -> None:
+    """References: a simple cubic lattice of n layers of spheres 2r across fills exactly
+    n 2r (to the slab's sampling of the layering, 3 %); spheres inserted at random below
+    a lid at H have their half-fraction point at H - r (to within r: random insertion packs
+    a little denser against a wall). The envelope of the particle tops would read H for
+    both, whatever r: the level must not."""
+    from dragline_sim.bucket.formation import surface_height
+    from dragline_sim.dem.insertion import insert_random
+
+    r, layers = 0.1, 5
+    grid = np.array([(i, j, k) for i in range(20) for j in range(20) for k in range(layers)])
+    lattice = grid * 2.0 * r + r
+    level = surface_height(lattice, np.full(len(lattice), r), [0, 0, 0], [4, 4, 10], 0.4)
+    assert level == pytest.approx(layers * 2.0 * r, rel=0.03)
+    for radius in (0.05, 0.03):
+        count = int(0.2 * 16.0 / (4.0 / 3.0 * np.pi * radius**3))
+        position = insert_random(
+            np.full(count, radius), [0, 0, 0], [4, 4, 1.0], np.random.default_rng(1)
+        )
+        level = surface_height(position, np.full(count, radius), [0, 0, 0], [4, 4, 1.0], 0.1)
+        assert abs(level - (1.0 - radius)) < radius
