@@ -30,6 +30,11 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
         "main",
         "XGBoost calibration of DEM parameters (thesis 3.2)",
     ),
+    "loop": (
+        "dragline_sim.loop.cli",
+        "main",
+        "measured data: residuals -> missing effect -> error before and after",
+    ),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
     "sample-bag": ("dragline_perception.bags.sample", "main", "write a stereo sample bag"),

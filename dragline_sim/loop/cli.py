@@ -1,0 +1,120 @@
+"""``dragline loop``: close the loop between a model and measured data.
+
+dragline loop run data/measured/newlands_payloads      # report into docs/reports/loop/<name>
+dragline loop models                                   # the models and their effects
+dragline loop example-survey OUT --tilt-bias-deg 0.5   # a synthetic stereo survey dataset
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from dragline_sim.errors import DraglineSimError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dragline loop",
+        description="Fit a model to measured data, examine the residuals, try each candidate "
+        "effect with cross-validation and keep one only when the stated decision rule "
+        "supports it; write report.md, figures.json and plots (docs/loop.md).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run the loop on a dataset folder (dataset.toml + CSV)")
+    run.add_argument("dataset", help="dataset folder or its dataset.toml")
+    run.add_argument("--out", help="report folder (default docs/reports/loop/<dataset name>)")
+    run.add_argument("--effects", help="comma-separated effects to try (default: all)")
+    run.add_argument("--min-improvement", type=float, default=0.2,
+                     help="fraction the held-out error must fall by (default 0.2)")  # fmt: skip
+    run.add_argument("--min-aicc-drop", type=float, default=4.0, help="AICc drop (default 4)")
+    run.add_argument("--alpha", type=float, default=0.05, help="family-wise level (default 0.05)")
+    sub.add_parser("models", help="list the models and their candidate effects")
+    survey = sub.add_parser("example-survey", help="write a synthetic stereo survey dataset")
+    survey.add_argument("out", help="dataset folder to write")
+    survey.add_argument("--rows", type=int, default=40)
+    survey.add_argument("--tilt-bias-deg", type=float, default=0.0,
+                        help="hidden bias of both tilt sensors (deg)")  # fmt: skip
+    survey.add_argument("--baseline-error-m", type=float, default=0.0,
+                        help="hidden baseline error (m)")  # fmt: skip
+    survey.add_argument("--seed", type=int, default=0)
+    return parser
+
+
+def _models() -> None:
+    from dragline_sim.loop import models
+
+    for name, cls in models.MODELS.items():
+        print(f"{name}: {cls.description}")
+    print("effects: run `dragline loop run` on a dataset of that model; see docs/loop.md")
+
+
+def _example_survey(args) -> Path:
+    from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
+    from dragline_sim.loop.dataset import Column, MeasuredDataset, write_dataset
+
+    errors = RigErrors(
+        left_tilt_bias_rad=math.radians(args.tilt_bias_deg),
+        right_tilt_bias_rad=math.radians(args.tilt_bias_deg),
+        baseline_error_m=args.baseline_error_m,
+    )
+    config = {"baseline_m": 30.0, "fx_px": 1116.0, "cx_px": 319.5}
+    table = synthetic_survey(args.rows, errors=errors, seed=args.seed, **config)
+    dataset = MeasuredDataset(
+        name=Path(args.out).name,
+        description=(
+            f"synthetic stereo survey: {args.rows} objects at surveyed ranges of 40-200 m seen "
+            "by a 30 m baseline rig of 640 px, 32 degree cameras (0.3 px, 0.01 degree and "
+            "5 cm noise), made by dragline loop example-survey"
+        ),
+        model="stereo_ranging",
+        model_config=config,
+        conditions=(
+            Column("left_u_px", "px", "box centre column, left image"),
+            Column("right_u_px", "px", "box centre column, right image"),
+            Column("left_tilt_rad", "rad", "left tilt-sensor reading"),
+            Column("right_tilt_rad", "rad", "right tilt-sensor reading"),
+        ),
+        outcome=Column("range_m", "m", "surveyed range from the baseline mid-point"),
+        metric="rmse",
+        table=table,
+        order="time_s",
+    )
+    return write_dataset(args.out, dataset)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "models":
+            _models()
+            return 0
+        if args.command == "example-survey":
+            print(f"wrote {_example_survey(args)}")
+            return 0
+        from dragline_sim.loop.dataset import load_dataset
+        from dragline_sim.loop.decide import DecisionRule, run_loop
+        from dragline_sim.loop.models import model_for
+        from dragline_sim.loop.report import write_report
+
+        dataset = load_dataset(args.dataset)
+        model = model_for(dataset)
+        rule = DecisionRule(args.min_improvement, args.min_aicc_drop, args.alpha)
+        effects = args.effects.split(",") if args.effects else None
+        result = run_loop(model, dataset, rule, effects, log=print)
+        out = Path(args.out) if args.out else Path("docs/reports/loop") / dataset.name
+        figures = write_report(out, result)
+        print(
+            f"{dataset.name}: {figures['chosen_effect']}; held-out {dataset.metric} "
+            f"{figures['error_before']:.4g} -> {figures['error_after']:.4g}; report {out}/report.md"
+        )
+        return 0
+    except DraglineSimError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,241 @@
+"""A measured dataset: conditions and observed outcomes, with units and provenance.
+
+On disk a dataset is a folder with ``dataset.toml`` and a CSV table (docs/loop.md)::
+
+    [dataset]
+    name = "stereo_survey"
+    description = "how the data were obtained (instrument, site, date, procedure)"
+    data = "data.csv"              # the table, relative to this file
+    metric = "rmse"                # or "mean_abs_pct" (the thesis's weighted % error)
+    order = "time_s"               # optional: the column that orders the rows in time/distance
+
+    [outcome]
+    column = "range_m"
+    unit = "m"
+
+    [conditions]                   # every column the model reads, with its unit
+    left_u_px = { unit = "px", description = "box centre column, left image" }
+
+    [model]                        # which model should explain the data, and its settings
+    name = "stereo_ranging"
+    baseline_m = 20.0
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from dragline_sim.errors import ConfigError
+
+METRICS = ("rmse", "mean_abs_pct")
+MIN_ROWS = 5
+
+
+def rmse(prediction: np.ndarray, observed: np.ndarray) -> float:
+    """Root-mean-square error, in the outcome's unit."""
+    return float(np.sqrt(np.mean((np.asarray(prediction) - np.asarray(observed)) ** 2)))
+
+
+def mean_abs_pct(prediction: np.ndarray, observed: np.ndarray) -> float:
+    """mean |prediction - observed| / mean |observed|, in %: the thesis's "weighted % error"
+    of Table 3.6 with the observations as the reference."""
+    observed = np.asarray(observed, float)
+    return float(
+        100.0 * np.mean(np.abs(np.asarray(prediction) - observed)) / np.mean(np.abs(observed))
+    )
+
+
+METRIC_FUNCTIONS = {"rmse": rmse, "mean_abs_pct": mean_abs_pct}
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    unit: str
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class MeasuredDataset:
+    """A table of conditions and one observed outcome, and how it was obtained."""
+
+    name: str
+    description: str
+    model: str
+    model_config: dict
+    conditions: tuple[Column, ...]
+    outcome: Column
+    metric: str
+    table: dict[str, np.ndarray] = field(repr=False)
+    order: str | None = None
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.metric not in METRICS:
+            raise ConfigError(
+                f"dataset {self.name}: metric must be one of {METRICS}, got {self.metric!r}"
+            )
+        columns = [c.name for c in self.conditions] + [self.outcome.name]
+        missing = [c for c in columns if c not in self.table]
+        if missing:
+            raise ConfigError(
+                f"dataset {self.name}: the table has no column(s) {missing}; it has "
+                f"{sorted(self.table)}"
+            )
+        if self.order is not None and self.order not in self.table:
+            raise ConfigError(
+                f"dataset {self.name}: order column {self.order!r} is not in the table"
+            )
+        lengths = {len(v) for v in self.table.values()}
+        if len(lengths) != 1:
+            raise ConfigError(f"dataset {self.name}: columns of unequal length {sorted(lengths)}")
+        for name in columns + ([self.order] if self.order else []):
+            bad = ~np.isfinite(self.table[name])
+            if np.any(bad):
+                raise ConfigError(
+                    f"dataset {self.name}: column {name!r} has {int(bad.sum())} missing or "
+                    f"non-numeric value(s), first at row {int(np.argmax(bad)) + 1}"
+                )
+
+    def __len__(self) -> int:
+        return len(self.observed)
+
+    @property
+    def observed(self) -> np.ndarray:
+        return self.table[self.outcome.name]
+
+    def condition_values(self) -> dict[str, np.ndarray]:
+        return {c.name: self.table[c.name] for c in self.conditions}
+
+    def variables(self) -> dict[str, np.ndarray]:
+        """The columns residuals are examined against: every condition, and the order column."""
+        out = self.condition_values()
+        if self.order and self.order not in out:
+            out[self.order] = self.table[self.order]
+        return out
+
+    def unit_of(self, name: str) -> str:
+        for c in (*self.conditions, self.outcome):
+            if c.name == name:
+                return c.unit
+        return ""
+
+    def subset(self, index: np.ndarray) -> MeasuredDataset:
+        return replace(self, table={k: v[index] for k, v in self.table.items()})
+
+    def error(self, prediction: np.ndarray) -> float:
+        """The dataset's declared metric of ``prediction`` against the observations."""
+        return METRIC_FUNCTIONS[self.metric](prediction, self.observed)
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as err:
+        raise ConfigError(f"cannot read the dataset table {path}: {err}") from err
+    if not rows:
+        raise ConfigError(f"{path}: no data rows")
+    table = {}
+    for name in rows[0]:
+        values = []
+        for row in rows:
+            text = (row.get(name) or "").strip()
+            try:
+                values.append(float(text))
+            except ValueError:
+                values.append(math.nan)
+        table[name.strip()] = np.array(values)
+    return table
+
+
+def load_dataset(path: str | Path) -> MeasuredDataset:
+    """Read a dataset folder (or its ``dataset.toml``); every problem is a ConfigError that
+    names the file and the field."""
+    path = Path(path)
+    toml_path = path / "dataset.toml" if path.is_dir() else path
+    try:
+        spec = tomllib.loads(toml_path.read_text())
+    except OSError as err:
+        raise ConfigError(f"cannot read {toml_path}: {err}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{toml_path}: not valid TOML: {err}") from err
+    for table in ("dataset", "outcome", "conditions", "model"):
+        if table not in spec:
+            raise ConfigError(f"{toml_path}: missing [{table}] table (see docs/loop.md)")
+    meta = spec["dataset"]
+    for key in ("name", "description", "data"):
+        if not meta.get(key):
+            raise ConfigError(f"{toml_path}: [dataset] needs {key!r}")
+    model = dict(spec["model"])
+    if "name" not in model:
+        raise ConfigError(f"{toml_path}: [model] needs 'name'")
+    outcome = spec["outcome"]
+    if "column" not in outcome or "unit" not in outcome:
+        raise ConfigError(f"{toml_path}: [outcome] needs 'column' and 'unit'")
+    conditions = []
+    for name, value in spec["conditions"].items():
+        if not isinstance(value, dict) or "unit" not in value:
+            raise ConfigError(
+                f'{toml_path}: condition {name!r} needs a unit, e.g. {{ unit = "m" }}'
+            )
+        conditions.append(Column(name, str(value["unit"]), str(value.get("description", ""))))
+    table = _read_csv(toml_path.parent / meta["data"])
+    dataset = MeasuredDataset(
+        name=str(meta["name"]),
+        description=str(meta["description"]),
+        model=str(model.pop("name")),
+        model_config=model,
+        conditions=tuple(conditions),
+        outcome=Column(
+            str(outcome["column"]), str(outcome["unit"]), str(outcome.get("description", ""))
+        ),
+        metric=str(meta.get("metric", "rmse")),
+        table=table,
+        order=meta.get("order"),
+        source=toml_path,
+    )
+    if len(dataset) < MIN_ROWS:
+        raise ConfigError(f"{toml_path}: {len(dataset)} rows; the loop needs at least {MIN_ROWS}")
+    return dataset
+
+
+def write_dataset(folder: str | Path, dataset: MeasuredDataset) -> Path:
+    """Write ``dataset`` as a folder (dataset.toml + data.csv) that :func:`load_dataset` reads."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    columns = list(dataset.table)
+    with (folder / "data.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(columns)
+        for row in zip(*(dataset.table[c] for c in columns), strict=True):
+            writer.writerow([repr(float(v)) for v in row])
+
+    def q(text: str) -> str:
+        return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+    lines = ["[dataset]", f"name = {q(dataset.name)}", f"description = {q(dataset.description)}"]
+    lines += ['data = "data.csv"', f"metric = {q(dataset.metric)}"]
+    if dataset.order:
+        lines.append(f"order = {q(dataset.order)}")
+    lines += [
+        "",
+        "[outcome]",
+        f"column = {q(dataset.outcome.name)}",
+        f"unit = {q(dataset.outcome.unit)}",
+    ]
+    lines += ["", "[conditions]"]
+    for c in dataset.conditions:
+        lines.append(f"{c.name} = {{ unit = {q(c.unit)}, description = {q(c.description)} }}")
+    lines += ["", "[model]", f"name = {q(dataset.model)}"]
+    for key, value in dataset.model_config.items():
+        lines.append(f"{key} = {q(value) if isinstance(value, str) else repr(value)}")
+    path = folder / "dataset.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path

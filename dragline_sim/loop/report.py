@@ -1,0 +1,160 @@
+"""The loop's report: ``report.md``, ``figures.json`` and the residual plots (docs/loop.md)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from dragline_sim.loop.decide import LoopResult
+from dragline_sim.loop.residuals import describe
+
+SMALL_DATASET_ROWS = 15
+
+
+def _json_safe(value):
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def plot_residuals(path: Path, result: LoopResult) -> Path:
+    """Residuals against every variable, before (baseline) and after (the chosen effect)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    variables = result.dataset.variables()
+    predicted = f"predicted_{result.dataset.outcome.name}"
+    variables[predicted] = result.baseline.prediction
+    names = list(variables)
+    fig, axes = plt.subplots(
+        2, len(names), figsize=(3.6 * len(names), 6.0), squeeze=False, sharey="row"
+    )
+    unit = result.dataset.outcome.unit
+    rows = (
+        ("before (baseline)", result.residual_before),
+        (f"after ({result.chosen_effect})", result.residual_after),
+    )
+    for row, (label, residual) in enumerate(rows):
+        for col, name in enumerate(names):
+            ax = axes[row, col]
+            x = variables[name]
+            if name == predicted and row == 1:
+                x = (result.chosen.fit if result.chosen else result.baseline).prediction
+            ax.axhline(0.0, color="0.6", lw=0.8)
+            ax.plot(x, residual, "o", ms=4)
+            if len(x) > 2 and np.ptp(x) > 0:
+                order = np.argsort(x)
+                ax.plot(x[order], np.polyval(np.polyfit(x, residual, 1), x[order]), "-", lw=1)
+            unit_x = result.dataset.outcome.unit if name == predicted else None
+            ax.set_xlabel(f"{name} ({unit_x or result.dataset.unit_of(name) or '-'})")
+            if col == 0:
+                ax.set_ylabel(f"observed - model ({unit})\n{label}")
+    fig.suptitle(f"{result.dataset.name}: residuals before and after")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_candidates(path: Path, result: LoopResult) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = ["baseline", *[c.name for c in result.candidates]]
+    errors = [result.baseline_error, *[c.held_out_error for c in result.candidates]]
+    colors = ["0.5"] + ["tab:green" if c.supported else "tab:red" for c in result.candidates]
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.6))
+    ax.bar(names, errors, color=colors)
+    limit = (1.0 - result.rule.min_improvement) * result.baseline_error
+    ax.axhline(limit, ls="--", color="k", lw=0.8, label="needed to be chosen")
+    ax.set_ylabel(f"held-out {result.dataset.metric}")
+    ax.set_title("candidate effects (green: supported)")
+    ax.legend(fontsize=8)
+    plt.setp(ax.get_xticklabels(), rotation=30, ha="right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(folder: str | Path, result: LoopResult) -> dict:
+    """Write report.md, figures.json, residuals.png and candidates.png into ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    figures = _json_safe(result.figures())
+    (folder / "figures.json").write_text(json.dumps(figures, indent=2) + "\n")
+    plot_residuals(folder / "residuals.png", result)
+    plot_candidates(folder / "candidates.png", result)
+    data, metric = result.dataset, result.dataset.metric
+    unit = figures["metric_unit"]
+    lines = [
+        f"# Loop report: {data.name}",
+        "",
+        f"**Data** ({len(data)} rows; outcome `{data.outcome.name}` in {data.outcome.unit}): "
+        f"{data.description}",
+        "",
+        f"**Model** `{result.model.name}`: {result.model.description}.",
+        "",
+        f"**Verdict: {result.chosen_effect}.** Held-out {metric} {figures['error_before']:.4g} "
+        f"{unit} before, {figures['error_after']:.4g} {unit} after "
+        f"({figures['validation']} cross-validation).",
+        "",
+        f"Decision rule: {result.rule.text()}.",
+        "",
+    ]
+    if result.model.declared:
+        declared = ", ".join(f"{k} = {v:.5g}" for k, v in figures["declared_parameters"].items())
+        lines += [f"Declared parameters, calibrated first: {declared}.", ""]
+    lines += ["## Residuals of the baseline", ""]
+    lines += [f"- {line}" for line in describe(result.structure_before)]
+    lines += [
+        "",
+        "## Candidate effects",
+        "",
+        f"| effect | parameters | held-out {metric} | change | AICc | Wilcoxon p | supported |",
+        "|---|---|---|---|---|---|---|",
+        f"| baseline | | {result.baseline_error:.4g} | | {result.baseline.aicc:.2f} | | |",
+    ]
+    for c in figures["candidates"]:
+        own = {p.name for p in result.model.effect(c["name"]).parameters}
+        params = ", ".join(f"{k} = {v:.4g}" for k, v in c["parameters"].items() if k in own)
+        aicc = "inf" if c["aicc"] is None else f"{c['aicc']:.2f}"
+        lines.append(
+            f"| {c['name']} | {params} | {c['held_out_error']:.4g} | "
+            f"{-100 * c['improvement']:+.0f} % | {aicc} | {c['wilcoxon_p']:.2g} | "
+            f"{'yes' if c['supported'] else 'no'} |"
+        )
+    lines += ["", "Why the others were not chosen:", ""]
+    for c in figures["candidates"]:
+        if not c["supported"]:
+            lines.append(f"- {c['name']}: {'; '.join(c['not_supported_because'])}")
+    lines += ["", "## Residuals after", ""]
+    lines += [f"- {line}" for line in describe(result.structure_after)]
+    lines += ["", "![residuals](residuals.png)", "", "![candidates](candidates.png)", ""]
+    if len(data) < SMALL_DATASET_ROWS:
+        lines += [
+            "## What these data can support",
+            "",
+            f"With {len(data)} rows, leave-one-out errors are themselves uncertain, a "
+            "one-parameter effect is the most the rule can support (AICc's penalty grows "
+            "fast as parameters approach the row count), and effects that predict the same "
+            "change (a scale and an offset over a narrow range of conditions) cannot be told "
+            "apart: a supported effect says the data need *an* effect of that shape, not that "
+            "its physical cause is proven.",
+            "",
+        ]
+    (folder / "report.md").write_text("\n".join(lines))
+    return figures

@@ -1,0 +1,107 @@
+"""The measured-data loop on data with an effect nobody declared.
+
+The "measured" stereo surveys are made by :func:`synthetic_survey` with a rig error switched
+on (the truth); the loop is run from the declared model (the nominal rig) and must name that
+effect, recover its size within 25 % and at least halve the held-out error. A control survey
+with no hidden error must give "none supported". References: the errors put into the data.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
+from dragline_sim.errors import ConfigError
+from dragline_sim.loop.cli import main as loop_main
+from dragline_sim.loop.dataset import Column, MeasuredDataset, load_dataset, write_dataset
+from dragline_sim.loop.decide import NONE_SUPPORTED, run_loop
+from dragline_sim.loop.models import StereoRangingModel
+
+RIG = {"baseline_m": 30.0, "fx_px": 1116.0, "cx_px": 319.5}
+CONDITIONS = tuple(
+    Column(name, "px" if name.endswith("_px") else "rad")
+    for name in ("left_u_px", "right_u_px", "left_tilt_rad", "right_tilt_rad")
+)
+
+
+def _survey(errors: RigErrors, seed: int = 0, rows: int = 40) -> MeasuredDataset:
+    return MeasuredDataset(
+        name="survey",
+        description="synthetic stereo survey with a hidden rig error",
+        model="stereo_ranging",
+        model_config=RIG,
+        conditions=CONDITIONS,
+        outcome=Column("range_m", "m"),
+        metric="rmse",
+        table=synthetic_survey(rows, errors=errors, seed=seed, **RIG),
+        order="time_s",
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_hidden_tilt_bias_is_named_sized_and_removed(seed: int) -> None:
+    truth = math.radians(0.5)
+    data = _survey(RigErrors(left_tilt_bias_rad=truth, right_tilt_bias_rad=truth), seed)
+    result = run_loop(StereoRangingModel(RIG), data)
+    figures = result.figures()
+    assert figures["chosen_effect"] == "tilt_bias"
+    assert figures["effect_parameters"]["tilt_bias_rad"] == pytest.approx(truth, rel=0.25)
+    assert figures["error_after"] <= 0.5 * figures["error_before"]
+    # the baseline's residuals showed it: a trend against the model's own range
+    assert (
+        "trend" in figures["residual_structure_before"]["variables"]["predicted_range_m"]["flags"]
+    )
+
+
+def test_hidden_baseline_error_is_named_and_sized() -> None:
+    data = _survey(RigErrors(baseline_error_m=0.6), seed=2)
+    figures = run_loop(StereoRangingModel(RIG), data).figures()
+    assert figures["chosen_effect"] == "baseline_error"
+    assert figures["effect_parameters"]["baseline_error_m"] == pytest.approx(0.6, rel=0.25)
+    assert figures["error_after"] <= 0.5 * figures["error_before"]
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_control_without_hidden_effect_supports_none(seed: int) -> None:
+    figures = run_loop(StereoRangingModel(RIG), _survey(RigErrors(), seed)).figures()
+    assert figures["chosen_effect"] == NONE_SUPPORTED
+    assert figures["error_after"] == figures["error_before"]
+    assert all(not c["supported"] for c in figures["candidates"])
+
+
+def test_cli_writes_the_report_and_figures(tmp_path) -> None:
+    folder = tmp_path / "survey"
+    assert loop_main(["example-survey", str(folder), "--tilt-bias-deg", "0.5"]) == 0
+    out = tmp_path / "report"
+    assert loop_main(["run", str(folder), "--out", str(out)]) == 0
+    figures = json.loads((out / "figures.json").read_text())
+    for key in ("chosen_effect", "effect_parameters", "error_before", "error_after", "candidates"):
+        assert key in figures
+    assert figures["chosen_effect"] == "tilt_bias"
+    assert {"name", "held_out_error", "aicc"} <= set(figures["candidates"][0])
+    assert (out / "residuals.png").stat().st_size > 0
+    assert "Verdict: tilt_bias" in (out / "report.md").read_text()
+
+
+def test_dataset_round_trip_and_clear_errors(tmp_path) -> None:
+    data = _survey(RigErrors(), rows=12)
+    path = write_dataset(tmp_path / "d", data)
+    again = load_dataset(path.parent)
+    for name, values in data.table.items():
+        np.testing.assert_array_equal(again.table[name], values)
+    assert again.model_config == RIG and again.order == "time_s"
+    csv = (tmp_path / "d" / "data.csv").read_text().splitlines()
+    csv[3] = csv[3].replace(csv[3].split(",")[1], "n/a", 1)
+    (tmp_path / "d" / "data.csv").write_text("\n".join(csv) + "\n")
+    with pytest.raises(ConfigError, match="left_u_px.*row 3"):
+        load_dataset(tmp_path / "d")
+    toml = (tmp_path / "d" / "dataset.toml").read_text()
+    (tmp_path / "d" / "dataset.toml").write_text(toml.replace('column = "range_m"', 'column = "x"'))
+    with pytest.raises(ConfigError, match="no column"):
+        load_dataset(tmp_path / "d")
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_dataset(tmp_path / "missing")
