@@ -33,7 +33,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "loop": (
         "dragline_sim.loop.cli",
         "main",
-        "measured data: residuals -> missing effect -> error before and after",
+        "measured data: residuals, missing effect, error",
     ),
     "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
     "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),

@@ -13,6 +13,9 @@ k_n                       normal_stiffness        normal spring stiffness (N/m)
 k_s                       shear_stiffness         shear spring stiffness (N/m)
 beta_n                    normal_damping_ratio    normal critical-damping ratio (-), 3.13
 beta_s                    shear_damping_ratio     shear critical-damping ratio (-), 3.13
+mu_r                      rolling_friction        rolling resistance coefficient (-), Ai 2011
+eta_r                     rolling_damping_ratio   rolling critical-damping ratio (-), Ai 2011
+Gamma                     surface_energy          cohesion surface energy (J/m^2), JKR pull-off
 m_c                       contact_mass            m1 m2/(m1+m2) ball-ball, m1 ball-facet (kg)
 U_n                       overlap                 normal overlap, positive in contact (m)
 alpha                     crossing_fraction       part of a step spent in contact, 3.11 (-)
@@ -39,6 +42,9 @@ THESIS_SYMBOLS: dict[str, str] = {
     "k_s": "shear_stiffness",
     "beta_n": "normal_damping_ratio",
     "beta_s": "shear_damping_ratio",
+    "mu_r": "rolling_friction",
+    "eta_r": "rolling_damping_ratio",
+    "Gamma": "surface_energy",
     "m_c": "contact_mass",
     "U_n": "overlap",
     "alpha": "crossing_fraction",

@@ -37,7 +37,8 @@ P_FRICTION_ON_TOTAL_NORMAL = 13  # 1: Coulomb limit mu |F_n^l + F_n^d| (LIGGGHTS
 P_ROLLING_FRICTION = 14  # mu_r (-): rolling moment limit mu_r R_r F_n^l; 0 = no rolling resistance
 P_ROLLING_DAMPING_RATIO = 15  # eta_r (-): rolling dashpot as a fraction of critical
 P_ROLLING_STIFFNESS_FACTOR = 16  # k_r = factor k_n mu_r^2 R_r^2 (2.25 in 3-D, Ai et al. 2011)
-N_PARAMS = 17
+P_SURFACE_ENERGY = 17  # Gamma (J/m^2): cohesion, a JKR pull-off attraction 1.5 pi Gamma R*
+N_PARAMS = 18
 
 # --- contact history: one row per contact, float64 columns -----------------------------------
 HISTORY_FIELDS = (
@@ -95,6 +96,7 @@ class LinearContactModel:
     rolling_friction: float = 0.0  # mu_r: type-C rolling resistance (Ai et al. 2011); 0 = off
     rolling_damping_ratio: float = 0.0  # eta_r: rolling dashpot, fraction of critical
     rolling_stiffness_factor: float = ROLLING_STIFFNESS_FACTOR_3D
+    surface_energy: float = 0.0  # Gamma (J/m^2): cohesion (pull_off_force); 0 = none
 
     def __post_init__(self) -> None:
         by_modulus = self.effective_modulus is not None
@@ -131,6 +133,11 @@ class LinearContactModel:
         if not (self.rolling_stiffness_factor > 0 and math.isfinite(self.rolling_stiffness_factor)):
             raise ConfigError(
                 f"rolling_stiffness_factor must be positive, got {self.rolling_stiffness_factor}"
+            )
+        if not (self.surface_energy >= 0 and math.isfinite(self.surface_energy)):
+            raise ConfigError(
+                f"surface_energy (cohesion, J/m^2) must be >= 0 and finite, got "
+                f"{self.surface_energy}"
             )
         for name in ("normal_damping_rate", "shear_damping_rate"):
             if not getattr(self, name) >= 0:
@@ -179,7 +186,17 @@ class LinearContactModel:
         p[P_ROLLING_FRICTION] = self.rolling_friction
         p[P_ROLLING_DAMPING_RATIO] = self.rolling_damping_ratio
         p[P_ROLLING_STIFFNESS_FACTOR] = self.rolling_stiffness_factor
+        p[P_SURFACE_ENERGY] = self.surface_energy
         return p
+
+    @property
+    def has_cohesion(self) -> bool:
+        return self.surface_energy > 0.0
+
+    def pull_off_force(self, radius_1: float, radius_2: float | None = None) -> float:
+        """JKR pull-off force 1.5 pi Gamma R* (N), R* = R1 R2/(R1 + R2), or R1 on a facet."""
+        r = radius_1 if radius_2 is None else radius_1 * radius_2 / (radius_1 + radius_2)
+        return 1.5 * math.pi * self.surface_energy * r
 
     @property
     def has_rolling_resistance(self) -> bool:
@@ -210,7 +227,7 @@ def params_tuple(params: np.ndarray) -> tuple:
     return (
         params[0], params[1], params[2], params[3], params[4], params[5], params[6],
         params[7], params[8], params[9], params[10], params[11], params[12], params[13],
-        params[14], params[15], params[16],
+        params[14], params[15], params[16], params[17],
     )  # fmt: skip
 
 
@@ -553,3 +570,21 @@ def rolling_resistance(
     rolling[row, R_DASHPOT + 1] = dy
     rolling[row, R_DASHPOT + 2] = dz
     return mx + dx, my + dy, mz + dz, plastic_work, dashpot_work
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def cohesion_force(params, overlap: float, effective_radius: float) -> float:
+    """Attraction (N, >= 0) of a contact with cohesion: the JKR pull-off force
+    F_c = 1.5 pi Gamma R* (Johnson, Kendall & Roberts 1971) while the bodies overlap, none
+    once apart. Added to the linear model's normal force it makes F_c the force needed to
+    pull the contact open, as in JKR, with an equilibrium overlap F_c / k_n under no load.
+    Its potential, -F_c overlap, is part of the strain energy (:func:`cohesion_energy`)."""
+    if not overlap > 0.0:
+        return 0.0
+    return 1.5 * math.pi * params[P_SURFACE_ENERGY] * effective_radius
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def cohesion_energy(params, overlap: float, effective_radius: float) -> float:
+    """Potential (J, <= 0) of the cohesive attraction at ``overlap``: -F_c overlap."""
+    return -cohesion_force(params, overlap, effective_radius) * max(overlap, 0.0)

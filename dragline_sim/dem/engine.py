@@ -306,6 +306,11 @@ class Simulation:
             self._pair_torque_j, self.force, self.torque, self.slip_work,
             self.dashpot_work,
         )  # fmt: skip
+        if self.ball_model.has_cohesion:
+            forces.pair_cohesion(
+                self.position, self.radius, self.row_start, self.pair_j, self._pair_slot,
+                self.history, self._ball_params, self._pair_force, self.force,
+            )  # fmt: skip
         if self.ball_model.has_rolling_resistance:
             forces.pair_rolling_resistance(
                 self.position, self.spin, self.radius, self.mass, self.inertia, self.row_start,

@@ -20,8 +20,11 @@ from dragline_sim.dem.contact import (
     N_HISTORY,
     N_ROLLING,
     P_ROLLING_FRICTION,
+    P_SURFACE_ENERGY,
     R_DASHPOT,
     R_SPRING,
+    cohesion_energy,
+    cohesion_force,
     contact_stiffness,
     linear_contact_force,
     linear_normal_force,
@@ -264,6 +267,40 @@ def pair_rolling_resistance(
         torque[i, 2] += tiz
         slip_work[i] += e_plastic
         dashpot_work[i] += e_dashpot
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def pair_cohesion(position, radius, row_start, pair_j, pair_slot, history, params, pair_force,
+                  force):  # fmt: skip
+    """Cohesion (:func:`~dragline_sim.dem.contact.cohesion_force`) of the ball-ball pairs in
+    contact, after :func:`pair_forces` and before the j-side shares are gathered: pulls i
+    towards j in force (N, 3) and j towards i through pair_force (P, 3). Run only for a model
+    with surface_energy > 0."""
+    n = position.shape[0]
+    for i in prange(n):
+        ri = radius[i]
+        fx, fy, fz = 0.0, 0.0, 0.0
+        for p in range(row_start[i], row_start[i + 1]):
+            overlap = history[p, H_OVERLAP]
+            if not overlap > 0.0:
+                continue
+            j = pair_j[p]
+            rj = radius[j]
+            attraction = cohesion_force(params, overlap, ri * rj / (ri + rj))
+            dx = position[j, 0] - position[i, 0]
+            dy = position[j, 1] - position[i, 1]
+            dz = position[j, 2] - position[i, 2]
+            scale = attraction / math.sqrt(dx * dx + dy * dy + dz * dz)
+            c = pair_slot[p]
+            pair_force[c, 0] += scale * dx
+            pair_force[c, 1] += scale * dy
+            pair_force[c, 2] += scale * dz
+            fx += scale * dx
+            fy += scale * dy
+            fz += scale * dz
+        force[i, 0] += fx
+        force[i, 1] += fy
+        force[i, 2] += fz
 
 
 @njit(cache=True, inline="always")
@@ -597,6 +634,15 @@ def facet_forces(
             e_slip += slip
             e_dashpot += dashpot
             e_boundary += (fx * bx + fy * by + fz * bz) * dt
+            if body_params[body, P_SURFACE_ENERGY] > 0.0:
+                attraction = cohesion_force(body_params[body], overlap, r)  # towards the facet
+                force[i, 0] += attraction * nx
+                force[i, 1] += attraction * ny
+                force[i, 2] += attraction * nz
+                slot_force[i, k, 0] -= attraction * nx
+                slot_force[i, k, 1] -= attraction * ny
+                slot_force[i, k, 2] -= attraction * nz
+                e_boundary += attraction * (nx * bx + ny * by + nz * bz) * dt
             if body_params[body, P_ROLLING_FRICTION] > 0.0:
                 if body < n_planes:
                     sw0, sw1, sw2 = 0.0, 0.0, 0.0
@@ -723,6 +769,7 @@ def contact_strain_energy(radius, row_start, pair_j, history, rolling, params, s
     n = radius.shape[0]
     energy = np.zeros(n)
     ball_rolling = params[P_ROLLING_FRICTION] > 0.0
+    ball_cohesion = params[P_SURFACE_ENERGY] > 0.0
     for i in prange(n):
         e = 0.0
         ri = radius[i]
@@ -732,6 +779,8 @@ def contact_strain_energy(radius, row_start, pair_j, history, rolling, params, s
             if ball_rolling:
                 kn, _ = contact_stiffness(params, ri, rj)
                 e += rolling_spring_energy(params, kn, ri * rj / (ri + rj), rolling, p)
+            if ball_cohesion:
+                e += cohesion_energy(params, history[p, H_OVERLAP], ri * rj / (ri + rj))
         for k in range(slot_body.shape[1]):
             b = slot_body[i, k]
             if b >= 0:
@@ -739,5 +788,7 @@ def contact_strain_energy(radius, row_start, pair_j, history, rolling, params, s
                 if body_params[b, P_ROLLING_FRICTION] > 0.0:
                     kn, _ = contact_stiffness(body_params[b], ri, math.inf)
                     e += rolling_spring_energy(body_params[b], kn, ri, slot_rolling[i], k)
+                if body_params[b, P_SURFACE_ENERGY] > 0.0:
+                    e += cohesion_energy(body_params[b], slot_history[i, k, H_OVERLAP], ri)
         energy[i] = e
     return energy
