@@ -127,6 +127,11 @@ class LoopResult:
                 (self.chosen.fit if self.chosen else self.baseline).prediction
             ),
             "candidates": [c.summary(self.baseline_error) for c in self.candidates],
+            "model_figures": self.model.extra_figures(
+                self.baseline.params,
+                (self.chosen.fit if self.chosen else self.baseline).params,
+                self.chosen.name if self.chosen else None,
+            ),
             "residual_structure_before": self.structure_before,
             "residual_structure_after": self.structure_after,
         }

@@ -63,6 +63,10 @@ class LoopModel(ABC):
         extra = self.effect(effect).parameters if effect else ()
         return (*self.declared, *extra)
 
+    def extra_figures(self, params_before: dict, params_after: dict, effect: str | None) -> dict:
+        """Figures a model adds to the report in its own field's terms (default: none)."""
+        return {}
+
     @abstractmethod
     def predict(
         self, conditions: dict[str, np.ndarray], params: dict[str, float], effect: str | None

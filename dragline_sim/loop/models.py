@@ -149,18 +149,34 @@ class NewlandsPayloadModel(LoopModel):
             ),
         )
 
+    def extra_figures(self, params_before, params_after, effect):
+        """The thesis's Table 3.6 score of the simulated payloads (mean |payload - field
+        fit| / mean field fit, %), as run and with the chosen effect applied to them."""
+        from dragline_sim.bucket.validation import THESIS_WEIGHTED_ERROR_PCT, weighted_error_pct
+
+        density, payload = self.simulated[:, 0], self.simulated[:, 1]
+        after = self._apply(density, payload, params_after, effect)
+        return {
+            "thesis_weighted_error_pct_before": weighted_error_pct(density, payload),
+            "thesis_weighted_error_pct_after": weighted_error_pct(density, after),
+            "thesis_weighted_error_pct_of_pfc": THESIS_WEIGHTED_ERROR_PCT,
+            "simulated_runs": len(density),
+        }
+
+    def _apply(self, rho, payload, params, effect):
+        if effect == "heaped_capacity":
+            return payload * (1.0 + params["capacity_gain"])
+        if effect == "density_dependent_fill":
+            a = params["fill_slope_per_kg_per_m3"]
+            return payload * (1.0 + a * (rho - self.REFERENCE_DENSITY))
+        if effect == "payload_offset":
+            return payload + params["payload_offset_t"]
+        return payload
+
     def predict(self, conditions, params, effect):
         _need_columns(conditions, ("bulk_density_kg_per_m3",), self.name)
         rho = np.asarray(conditions["bulk_density_kg_per_m3"], float)
-        payload = np.polyval(self.line, rho)
-        if effect == "heaped_capacity":
-            payload = payload * (1.0 + params["capacity_gain"])
-        elif effect == "density_dependent_fill":
-            a = params["fill_slope_per_kg_per_m3"]
-            payload = payload * (1.0 + a * (rho - self.REFERENCE_DENSITY))
-        elif effect == "payload_offset":
-            payload = payload + params["payload_offset_t"]
-        return payload
+        return self._apply(rho, np.polyval(self.line, rho), params, effect)
 
 
 MODELS = {"stereo_ranging": StereoRangingModel, "newlands_payload": NewlandsPayloadModel}

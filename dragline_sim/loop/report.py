@@ -115,6 +115,15 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
         f"Decision rule: {result.rule.text()}.",
         "",
     ]
+    extra = figures.get("model_figures") or {}
+    if "thesis_weighted_error_pct_before" in extra:
+        lines += [
+            f"Thesis metric of Table 3.6 (the {extra['simulated_runs']} simulated payloads "
+            f"against the field fit): {extra['thesis_weighted_error_pct_before']:.2f} % as run, "
+            f"{extra['thesis_weighted_error_pct_after']:.2f} % with the chosen effect "
+            f"(thesis PFC model {extra['thesis_weighted_error_pct_of_pfc']:.2f} %).",
+            "",
+        ]
     if result.model.declared:
         declared = ", ".join(f"{k} = {v:.5g}" for k, v in figures["declared_parameters"].items())
         lines += [f"Declared parameters, calibrated first: {declared}.", ""]

@@ -105,3 +105,64 @@ def test_dataset_round_trip_and_clear_errors(tmp_path) -> None:
         load_dataset(tmp_path / "d")
     with pytest.raises(ConfigError, match="cannot read"):
         load_dataset(tmp_path / "missing")
+
+
+def _newlands(tmp_path, payload_t, simulated):
+    """The Newlands dataset format with given payloads, against a report of simulated runs."""
+    import shutil
+    from pathlib import Path
+
+    source = Path(__file__).resolve().parents[3] / "scenarios" / "measured" / "newlands_payloads"
+    folder = tmp_path / "newlands"
+    shutil.copytree(source, folder)
+    report = tmp_path / "figures.json"
+    report.write_text(
+        json.dumps({"runs": [{"bulk_density_kg_per_m3": d, "payload_t": p} for d, p in simulated]})
+    )
+    toml = (folder / "dataset.toml").read_text()
+    toml = "\n".join(
+        f'simulation_report = "{report}"' if line.startswith("simulation_report") else line
+        for line in toml.splitlines()
+    )
+    (folder / "dataset.toml").write_text(toml + "\n")
+    if payload_t is not None:
+        rows = (folder / "data.csv").read_text().splitlines()
+        rows = [rows[0]] + [
+            ",".join([*row.split(",")[:2], f"{p:.3f}"])
+            for row, p in zip(rows[1:], payload_t, strict=True)
+        ]
+        (folder / "data.csv").write_text("\n".join(rows) + "\n")
+    return folder
+
+
+SIMULATED = [(1850, 66.0), (1900, 70.0), (1960, 74.5), (1960, 80.0), (1930, 72.0), (1900, 69.0)]
+
+
+def test_newlands_hidden_capacity_gain_is_named_and_sized(tmp_path) -> None:
+    """Ten payloads made from the simulated line times 1.3 with 2 % noise: the loop must name
+    heaped_capacity with a gain of 0.3 (within 25 %) and at least halve the held-out error."""
+    from dragline_sim.loop.models import model_for
+
+    density = np.array([2020, 1910, 1780, 1860, 1830, 1770, 1990, 1880, 1830, 1870], float)
+    line = np.polyfit(*np.array(SIMULATED).T, 1)
+    noise = 1.0 + 0.02 * np.random.default_rng(0).standard_normal(10)
+    folder = _newlands(tmp_path, 1.3 * np.polyval(line, density) * noise, SIMULATED)
+    data = load_dataset(folder)
+    figures = run_loop(model_for(data), data).figures()
+    assert figures["chosen_effect"] == "heaped_capacity"
+    assert figures["effect_parameters"]["capacity_gain"] == pytest.approx(0.3, rel=0.25)
+    assert figures["error_after"] <= 0.5 * figures["error_before"]
+    extra = figures["model_figures"]
+    assert extra["thesis_weighted_error_pct_of_pfc"] == 16.55
+    assert extra["simulated_runs"] == len(SIMULATED)
+
+
+def test_newlands_field_data_run_from_one_command(tmp_path) -> None:
+    """The committed Table 3.6 dataset runs end to end (against a stand-in report of runs)."""
+    folder = _newlands(tmp_path, None, SIMULATED)
+    out = tmp_path / "report"
+    assert loop_main(["run", str(folder), "--out", str(out)]) == 0
+    figures = json.loads((out / "figures.json").read_text())
+    assert figures["rows"] == 10 and figures["metric"] == "mean_abs_pct"
+    assert "thesis_weighted_error_pct_before" in figures["model_figures"]
+    assert "What these data can support" in (out / "report.md").read_text()
