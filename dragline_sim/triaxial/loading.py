@@ -280,6 +280,8 @@ def shear(
             friction=friction,
             normal_damping_ratio=settings.normal_damping_ratio,
             shear_damping_ratio=settings.shear_damping_ratio,
+            rolling_friction=settings.rolling_friction,
+            rolling_damping_ratio=settings.rolling_damping_ratio,
         ),
         wall_model=wall_model(effective_modulus_pa, stiffness_ratio, settings),
         servo_targets_n=targets,

@@ -97,6 +97,9 @@ class TriaxialSettings:
             the thesis calibrates them by bucket fills, not triaxial tests (3.2.1).
         wall_friction: friction of the six walls; 0 (lubricated platens and membrane), so
             that the specimen deforms uniformly and wall stresses are principal stresses.
+        rolling_friction, rolling_damping_ratio: the balls' type-C rolling resistance mu_r
+            and its dashpot eta_r (Ai et al. 2011); 0 (the thesis's model has none). Walls
+            have none.
         servo_gain_factor: the wall servo's gain as a fraction of the largest stable one,
             G = factor / (k_wall dt) with k_wall the sum of the wall's contact stiffnesses
             (PFC's triaxial example uses 0.5).
@@ -144,6 +147,8 @@ class TriaxialSettings:
     normal_damping_ratio: float = 0.0
     shear_damping_ratio: float = 0.0
     wall_friction: float = 0.0
+    rolling_friction: float = 0.0
+    rolling_damping_ratio: float = 0.0
     servo_gain_factor: float = 0.5
     servo_interval_steps: int = 20
     servo_integral_gain: float = 0.3
@@ -199,7 +204,7 @@ class TriaxialSettings:
             )
         if not 0.0 <= self.local_damping < 1.0:
             raise ConfigError(f"local_damping must lie in [0, 1), got {self.local_damping}")
-        for name in ("packing_friction", "wall_friction", "smoothing_strain"):
+        for name in ("packing_friction", "wall_friction", "smoothing_strain", "rolling_friction"):
             if not getattr(self, name) >= 0.0:
                 raise ConfigError(
                     f"triaxial setting {name} must be >= 0, got {getattr(self, name)}"

@@ -110,6 +110,18 @@ def test_more_friction_gives_a_higher_friction_coefficient(base_point: dict) -> 
     assert low["tests"][0]["friction_coefficient"] < base["friction_coefficient"] - 0.05
 
 
+def test_rolling_resistance_gives_a_higher_friction_coefficient(base_point: dict) -> None:
+    """Spheres' mu_f saturates with the contact friction; rolling resistance lifts it (Ai et
+    al. 2011; measured at full size by bench/triaxial_rolling.py: 0.46 -> 0.76 at mu_r 0.5)."""
+    rolling = run_triaxial_point(
+        E_STAR, FRICTION, 1.0, pressures_pa=(1e6,), seed=0, rolling_friction=0.5,
+        rolling_damping_ratio=0.3, **CI,
+    )  # fmt: skip
+    base = base_point["tests"][0]
+    assert rolling["settings"]["rolling_friction"] == 0.5
+    assert rolling["tests"][0]["friction_coefficient"] > base["friction_coefficient"] + 0.1
+
+
 def test_stiffer_contacts_give_a_higher_youngs_modulus(base_point: dict) -> None:
     soft = run_triaxial_point(E_STAR / 3, FRICTION, 1.0, pressures_pa=(1e6,), seed=0, **CI)
     base = base_point["tests"][0]
