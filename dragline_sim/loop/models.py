@@ -179,7 +179,127 @@ class NewlandsPayloadModel(LoopModel):
         return self._apply(rho, np.polyval(self.line, rho), params, effect)
 
 
-MODELS = {"stereo_ranging": StereoRangingModel, "newlands_payload": NewlandsPayloadModel}
+def triaxial_grid_point(
+    effective_modulus_pa: float,
+    friction: float,
+    stiffness_ratio: float,
+    rolling_friction: float,
+    pressures_pa: list[float],
+    particle_count: int,
+    seed: int = 0,
+) -> dict:
+    """One DEM parameter point of the triaxial model's grid: mu_f at each pressure."""
+    from dragline_sim.triaxial.experiment import run_triaxial_point
+
+    result = run_triaxial_point(
+        effective_modulus_pa,
+        friction,
+        stiffness_ratio,
+        pressures_pa,
+        seed,
+        particle_count=particle_count,
+        rolling_friction=rolling_friction,
+        rolling_damping_ratio=0.3 if rolling_friction > 0 else 0.0,
+    )
+    return {
+        "pressures_pa": [t["pressure_pa"] for t in result["tests"]],
+        "friction_coefficient": [t["friction_coefficient"] for t in result["tests"]],
+        "youngs_modulus_pa": [t["youngs_modulus_pa"] for t in result["tests"]],
+        "wall_time_s": result["wall_time_s"],
+    }
+
+
+class TriaxialFrictionModel(LoopModel):
+    """The friction coefficient mu_f (eq. 3.26) of virtual triaxial tests at the DEM
+    micro-parameters the calibration model gave, against confining pressure. The DEM runs a
+    grid (``rolling_grid`` at the given contact friction, ``friction_grid`` without rolling
+    resistance), kept resumably in ``results`` beside the dataset; an effect's prediction is
+    the grid interpolated linearly in its parameter and in pressure."""
+
+    name = "triaxial_friction"
+    description = (
+        "mu_f of virtual triaxial tests (1 specimen, DEM spheres) at the calibrated E*, mu and "
+        "k*, against confining pressure"
+    )
+
+    def __init__(self, config: dict, source_dir: Path = Path("."), progress: bool = True):
+        from dragline_sim.sweep import Task, run_sweep
+
+        self.e_star = float(_need(config, "effective_modulus_pa", self.name))
+        self.friction = float(_need(config, "friction", self.name))
+        self.k_star = float(config.get("stiffness_ratio", 1.0))
+        pressures = [float(p) for p in _need(config, "pressures_pa", self.name)]
+        self.rolling_grid = sorted({0.0, *(float(v) for v in config.get("rolling_grid", []))})
+        self.friction_grid = sorted(
+            {self.friction, *(float(v) for v in config.get("friction_grid", []))}
+        )
+        count = int(config.get("particle_count", 500))
+        results = Path(_need(config, "results", self.name))
+        results = results if results.is_absolute() else source_dir / results
+        base = {
+            "effective_modulus_pa": self.e_star,
+            "stiffness_ratio": self.k_star,
+            "pressures_pa": pressures,
+            "particle_count": count,
+        }
+        points = {("rolling", m): {**base, "friction": self.friction, "rolling_friction": m}
+                  for m in self.rolling_grid}  # fmt: skip
+        points.update({("friction", f): {**base, "friction": f, "rolling_friction": 0.0}
+                       for f in self.friction_grid})  # fmt: skip
+        unique = {json.dumps(v, sort_keys=True): v for v in points.values()}
+        tasks = [
+            Task(f"mu={v['friction']:g},mu_r={v['rolling_friction']:g}", v) for v in unique.values()
+        ]
+        records = run_sweep(
+            triaxial_grid_point, tasks, results, workers=1, threads_per_task=1,
+            progress=progress, description="triaxial grid",
+        )  # fmt: skip
+        by_key = {r["key"]: r["result"] for r in records if r.get("result")}
+        missing = [t.key for t in tasks if t.key not in by_key]
+        if missing:
+            raise ConfigError(f"model {self.name}: DEM grid points failed: {missing} ({results})")
+        self.pressures = np.array(pressures)
+
+        def table(pairs):
+            return np.array(
+                [by_key[f"mu={f:g},mu_r={m:g}"]["friction_coefficient"] for f, m in pairs]
+            )
+
+        self.rolling_table = table([(self.friction, m) for m in self.rolling_grid])
+        self.friction_table = table([(f, 0.0) for f in self.friction_grid])
+        self.effects = (
+            Effect(
+                "rolling_resistance",
+                "the grains resist rolling (angular, interlocking particles that spheres lack): "
+                "type-C rolling resistance of coefficient mu_r",
+                (Parameter("rolling_friction", 0.0, 0.0, max(self.rolling_grid)),),
+            ),
+            Effect(
+                "contact_friction",
+                "the contacts are rougher than calibrated: a higher sliding friction mu",
+                (Parameter("friction", self.friction, self.friction, max(self.friction_grid)),),
+            ),
+        )
+
+    def _at(self, grid, table, value, pressure):
+        by_pressure = np.array([np.interp(value, grid, table[:, k]) for k in range(table.shape[1])])
+        return np.interp(pressure, self.pressures, by_pressure)
+
+    def predict(self, conditions, params, effect):
+        _need_columns(conditions, ("confining_pressure_pa",), self.name)
+        p = np.asarray(conditions["confining_pressure_pa"], float)
+        if effect == "rolling_resistance":
+            return self._at(self.rolling_grid, self.rolling_table, params["rolling_friction"], p)
+        if effect == "contact_friction":
+            return self._at(self.friction_grid, self.friction_table, params["friction"], p)
+        return self._at(self.rolling_grid, self.rolling_table, 0.0, p)
+
+
+MODELS = {
+    "stereo_ranging": StereoRangingModel,
+    "newlands_payload": NewlandsPayloadModel,
+    "triaxial_friction": TriaxialFrictionModel,
+}
 
 
 def model_for(dataset: MeasuredDataset) -> LoopModel:
@@ -189,7 +309,7 @@ def model_for(dataset: MeasuredDataset) -> LoopModel:
             f"dataset {dataset.name}: unknown model {dataset.model!r}; known: {sorted(MODELS)}"
         )
     cls = MODELS[dataset.model]
-    if cls is NewlandsPayloadModel:
+    if cls in (NewlandsPayloadModel, TriaxialFrictionModel):
         source = dataset.source.parent if dataset.source else Path(".")
         return cls(dataset.model_config, source)
     return cls(dataset.model_config)

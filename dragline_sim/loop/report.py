@@ -153,6 +153,18 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
     lines += ["", "## Residuals after", ""]
     lines += [f"- {line}" for line in describe(result.structure_after)]
     lines += ["", "![residuals](residuals.png)", "", "![candidates](candidates.png)", ""]
+    candidates = max(len(result.candidates), 1)
+    if 0.5 ** len(data) >= result.rule.alpha / candidates:
+        lines += [
+            "## Too few rows for the rule",
+            "",
+            f"With {len(data)} rows the smallest one-sided Wilcoxon p-value is "
+            f"2^-{len(data)} = {0.5 ** len(data):.3g}, not below {result.rule.alpha:g} / "
+            f"{candidates} candidates: the rule cannot support any effect on these data, "
+            "whatever the errors. The candidates' figures above still show which effects "
+            "would close the gap.",
+            "",
+        ]
     if len(data) < SMALL_DATASET_ROWS:
         lines += [
             "## What these data can support",

@@ -166,3 +166,63 @@ def test_newlands_field_data_run_from_one_command(tmp_path) -> None:
     assert figures["rows"] == 10 and figures["metric"] == "mean_abs_pct"
     assert "thesis_weighted_error_pct_before" in figures["model_figures"]
     assert "What these data can support" in (out / "report.md").read_text()
+
+
+def _stand_in_triaxial(effective_modulus_pa, friction, stiffness_ratio, rolling_friction,
+                       pressures_pa, particle_count, seed=0):  # fmt: skip
+    """A closed-form stand-in for the DEM grid point (the real one takes minutes): mu_f rises
+    with mu_r towards 0.9 and hardly with mu, as bench/triaxial_rolling.py measured."""
+    base = 0.46 + 0.02 * math.log(friction / 0.87 + 1.0)
+    value = base + (0.9 - base) * (1.0 - math.exp(-2.0 * rolling_friction))
+    return {"pressures_pa": pressures_pa, "friction_coefficient": [value] * len(pressures_pa)}
+
+
+def _triaxial_dataset(tmp_path, monkeypatch, observed):
+    from dragline_sim.loop import models
+
+    monkeypatch.setattr(models, "triaxial_grid_point", _stand_in_triaxial)
+    pressures = [1e6, 1.5e6, 2e6, 2.5e6, 3e6, 3.5e6]
+    config = {
+        "effective_modulus_pa": 2.8e10, "friction": 0.87, "pressures_pa": pressures,
+        "rolling_grid": [0.25, 0.5, 1.0, 2.0], "friction_grid": [2.0, 5.0],
+        "results": str(tmp_path / "grid.jsonl"),
+    }  # fmt: skip
+    data = MeasuredDataset(
+        "triaxial", "stand-in", "triaxial_friction", config,
+        (Column("confining_pressure_pa", "Pa"),), Column("friction_coefficient", "-"),
+        "mean_abs_pct",
+        {"confining_pressure_pa": np.array(pressures), "friction_coefficient": observed},
+    )  # fmt: skip
+    return models.TriaxialFrictionModel(config, tmp_path, progress=False), data
+
+
+def test_triaxial_hidden_rolling_resistance_is_named(tmp_path, monkeypatch) -> None:
+    truth = 0.6
+    noise = 1.0 + 0.005 * np.random.default_rng(0).standard_normal(6)
+    observed = _stand_in_triaxial(0, 0.87, 1, truth, [0.0] * 6, 0)["friction_coefficient"]
+    model, data = _triaxial_dataset(tmp_path, monkeypatch, np.array(observed) * noise)
+    figures = run_loop(model, data).figures()
+    assert figures["chosen_effect"] == "rolling_resistance"
+    # the grid is linear between 0.5 and 1.0, the truth curved: within 25 % all the same
+    assert figures["effect_parameters"]["rolling_friction"] == pytest.approx(truth, rel=0.25)
+    assert figures["error_after"] <= 0.5 * figures["error_before"]
+    assert (tmp_path / "grid.jsonl").exists()  # the grid is kept for the next call
+
+
+def test_triaxial_control_supports_none(tmp_path, monkeypatch) -> None:
+    noise = 1.0 + 0.005 * np.random.default_rng(1).standard_normal(6)
+    observed = _stand_in_triaxial(0, 0.87, 1, 0.0, [0.0] * 6, 0)["friction_coefficient"]
+    model, data = _triaxial_dataset(tmp_path, monkeypatch, np.array(observed) * noise)
+    assert run_loop(model, data).figures()["chosen_effect"] == NONE_SUPPORTED
+
+
+def test_the_report_says_when_too_few_rows_can_support_nothing(tmp_path) -> None:
+    """With 5 rows the smallest one-sided Wilcoxon p is 2^-5 = 0.031, above 0.05 / 2: the
+    rule cannot support any effect, and the report must say so rather than imply a search."""
+    from dragline_sim.loop.report import write_report
+
+    data = _survey(RigErrors(left_tilt_bias_rad=0.01, right_tilt_bias_rad=0.01), rows=5)
+    result = run_loop(StereoRangingModel(RIG), data, effects=["tilt_bias", "baseline_error"])
+    assert result.chosen_effect == NONE_SUPPORTED
+    write_report(tmp_path, result)
+    assert "cannot support any effect" in (tmp_path / "report.md").read_text()
