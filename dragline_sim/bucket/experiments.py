@@ -55,7 +55,8 @@ def load_experiment(path: str | Path) -> tuple[Experiment, BucketScenario]:
     if table["name"] not in KINDS:
         raise ConfigError(f"{path}: experiment name must be one of {KINDS}")
     values = tuple(table.get("values", [None]))
-    labels = tuple(str(v) for v in table.get("labels", [str(v) for v in values]))
+    default = ["the base scenario" if v is None else str(v) for v in values]
+    labels = tuple(str(v) for v in table.get("labels", default))
     if len(labels) != len(values):
         raise ConfigError(f"{path}: {len(values)} values but {len(labels)} labels")
     experiment = Experiment(
