@@ -197,3 +197,23 @@ def test_rolling_history_survives_a_checkpoint(tmp_path) -> None:
 def test_invalid_rolling_parameters_are_refused(bad: dict) -> None:
     with pytest.raises(ConfigError, match="rolling"):
         LinearContactModel(normal_stiffness=1e4, **bad)
+
+
+def test_a_checkpoint_from_before_rolling_resistance_still_loads(tmp_path) -> None:
+    """Version 2 checkpoints (no rolling histories) resume, with those histories at zero."""
+    import json
+
+    _, _, _, sim = _rolling_sphere(0.0, 0.3, 0.01, eta_r=0.0)
+    path = sim.save_checkpoint(tmp_path / "new.npz")
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k not in ("rolling", "slot_rolling")}
+    meta = json.loads(arrays["meta_json"].tobytes().decode())
+    meta["version"] = 2
+    arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    resumed = Simulation.load_checkpoint(old)
+    assert resumed.slot_rolling.shape == sim.slot_rolling.shape
+    resumed.step(100)
+    sim.step(100)
+    np.testing.assert_array_equal(resumed.position, sim.position)
