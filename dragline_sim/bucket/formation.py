@@ -58,6 +58,9 @@ class FormationSpec:
     effective_modulus_pa, stiffness_ratio, friction, *_damping_ratio: the ball-ball linear model.
     stiffness_scale: multiplies E* (1 = as given; < 1 softens the contacts for a larger dt).
     bucket_friction: bucket-formation (soil-metal) friction, mu_sm.
+    rolling_friction, rolling_damping_ratio: type-C rolling resistance mu_r, eta_r of the
+        particles (0: none, as in the thesis), on ball-ball and ball-bucket contacts.
+    surface_energy: cohesion Gamma (J/m^2), a JKR pull-off attraction (0: none).
     """
 
     bulk_density_kg_per_m3: float
@@ -71,6 +74,9 @@ class FormationSpec:
     normal_damping_ratio: float = RANGAL["normal_damping_ratio"]
     shear_damping_ratio: float = RANGAL["shear_damping_ratio"]
     bucket_friction: float = RANGAL["bucket_friction"]
+    rolling_friction: float = 0.0
+    rolling_damping_ratio: float = 0.0
+    surface_energy: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("bulk_density_kg_per_m3", "radius_scale", "stiffness_scale"):
@@ -106,6 +112,9 @@ class FormationSpec:
             friction=self.friction,
             normal_damping_ratio=self.normal_damping_ratio,
             shear_damping_ratio=self.shear_damping_ratio,
+            rolling_friction=self.rolling_friction,
+            rolling_damping_ratio=self.rolling_damping_ratio,
+            surface_energy=self.surface_energy,
         )
 
     def bucket_model(self) -> LinearContactModel:

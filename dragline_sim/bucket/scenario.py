@@ -95,6 +95,10 @@ class RunSettings:
         return float(self.alpha_f)
 
 
+# formation fields added after beds were first keyed; a bed's key names them only when set
+OPTIONAL_FORMATION_EFFECTS = ("rolling_friction", "rolling_damping_ratio", "surface_energy")
+
+
 @dataclass(frozen=True)
 class BucketScenario:
     """A whole bucket-fill run: every part validated on construction."""
@@ -134,8 +138,12 @@ class BucketScenario:
 
     def bed_key(self) -> dict:
         """What the bed depends on: formation, bin, seed, calibration (and bucket size)."""
+        formation = asdict(self.formation)
+        for name in OPTIONAL_FORMATION_EFFECTS:  # absent when off: keys of older beds hold
+            if formation[name] == 0.0:
+                del formation[name]
         return {
-            "formation": asdict(self.formation),
+            "formation": formation,
             "bin": asdict(self.bin),
             "calibration_region_m": self.calibration_region_m,
             "seed": self.run.seed,
