@@ -116,12 +116,15 @@ class NewlandsPayloadModel(LoopModel):
     def __init__(self, config: dict, source_dir: Path = Path(".")) -> None:
         path = Path(_need(config, "simulation_report", self.name))
         path = path if path.is_absolute() else source_dir / path
-        try:
+        try:  # the runs table of a `dragline bucket validate` report
             runs = json.loads(path.read_text())["runs"]
-        except (OSError, ValueError, KeyError) as err:
-            raise ConfigError(f"model {self.name}: cannot read the runs of {path}: {err}") from err
-        density = np.array([r["bulk_density_kg_per_m3"] for r in runs], float)
-        payload = np.array([r["payload_t"] for r in runs], float)
+            density = np.array([r["density_kg_per_m3"] for r in runs], float)
+            payload = np.array([r["payload_t"] for r in runs], float)
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ConfigError(
+                f"model {self.name}: cannot read the runs (density_kg_per_m3, payload_t) of "
+                f"{path}: {err!r}"
+            ) from err
         if len(runs) < 2 or np.ptp(density) == 0:
             raise ConfigError(f"model {self.name}: {path} needs runs at two densities or more")
         self.line = np.polyfit(density, payload, 1)

@@ -120,8 +120,12 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
         lines += [
             f"Thesis metric of Table 3.6 (the {extra['simulated_runs']} simulated payloads "
             f"against the field fit): {extra['thesis_weighted_error_pct_before']:.2f} % as run, "
-            f"{extra['thesis_weighted_error_pct_after']:.2f} % with the chosen effect "
-            f"(thesis PFC model {extra['thesis_weighted_error_pct_of_pfc']:.2f} %).",
+            + (
+                f"{extra['thesis_weighted_error_pct_after']:.2f} % with the chosen effect "
+                if result.chosen
+                else "no effect chosen "
+            )
+            + f"(thesis PFC model {extra['thesis_weighted_error_pct_of_pfc']:.2f} %).",
             "",
         ]
     if result.model.declared:

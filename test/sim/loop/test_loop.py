@@ -117,7 +117,7 @@ def _newlands(tmp_path, payload_t, simulated):
     shutil.copytree(source, folder)
     report = tmp_path / "figures.json"
     report.write_text(
-        json.dumps({"runs": [{"bulk_density_kg_per_m3": d, "payload_t": p} for d, p in simulated]})
+        json.dumps({"runs": [{"density_kg_per_m3": d, "payload_t": p} for d, p in simulated]})
     )
     toml = (folder / "dataset.toml").read_text()
     toml = "\n".join(
