@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy import stats
 
+from dragline_sim.errors import ConfigError
 from dragline_sim.loop import residuals as residual_analysis
 from dragline_sim.loop.dataset import MeasuredDataset
 from dragline_sim.loop.fit import Fit, fit, held_out_predictions
@@ -33,6 +34,14 @@ class DecisionRule:
     min_improvement: float = 0.2  # held-out error must fall by 20 % of the baseline's
     min_aicc_drop: float = 4.0
     alpha: float = 0.05  # family-wise, over all candidates
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_improvement < 1.0:
+            raise ConfigError(f"min_improvement must be in [0, 1), got {self.min_improvement}")
+        if not 0.0 < self.alpha < 1.0:
+            raise ConfigError(f"alpha must be in (0, 1), got {self.alpha}")
+        if not self.min_aicc_drop >= 0.0:
+            raise ConfigError(f"min_aicc_drop must be >= 0, got {self.min_aicc_drop}")
 
     def text(self) -> str:
         return (
