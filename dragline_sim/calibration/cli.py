@@ -3,6 +3,8 @@ from a formation's measured properties).
 
     dragline calibrate appendix-b            # the thesis's Appendix B, cross-validated
     dragline calibrate train DATASET.csv     # train and save a model from triaxial results
+    dragline calibrate generate --stage 1 --points 170   # virtual triaxial tests (resumable)
+    dragline calibrate dataset                           # their training CSV
     dragline calibrate predict MODEL --youngs-modulus 2.8e8 --resilient-modulus 2.35e8 \\
         --poisson-ratio 0.36 --friction-coefficient 0.87
 """
@@ -13,6 +15,7 @@ import argparse
 import json
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 from dragline_sim.errors import DraglineSimError
 
@@ -63,6 +66,23 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--model", default="runs/calibration/model", help="model folder")
     train.add_argument("--report", default="docs/reports/calibration", help="report folder")
     _search_options(train)
+    generate = sub.add_parser(
+        "generate", help="run (or resume) a stage of virtual triaxial tests (thesis 3.2.3)"
+    )
+    generate.add_argument("--stage", type=int, default=1, help="1: wide cube; 2+: refined")
+    generate.add_argument("--points", type=int, default=170, help="parameter points (3 tests each)")
+    generate.add_argument(
+        "--results", default="runs/calibration/triaxial.jsonl", help="JSON Lines, appended"
+    )
+    generate.add_argument("--workers", type=int, default=1, help="local worker processes")
+    generate.add_argument("--threads", type=int, default=1, help="Numba threads per point")
+    generate.add_argument("--scheduler", help="a Dask scheduler address instead of local workers")
+    generate.add_argument("--particles", type=int, default=1000, help="spheres per specimen")
+    generate.add_argument("--seed", type=int, default=0)
+    generate.add_argument("--no-progress", action="store_true")
+    table = sub.add_parser("dataset", help="the training CSV (one row per test) from results")
+    table.add_argument("--results", default="runs/calibration/triaxial.jsonl")
+    table.add_argument("--out", default="runs/calibration/dataset.csv")
     predict = sub.add_parser("predict", help="micro-parameters for measured properties (SI)")
     predict.add_argument("model", help="model folder written by `train`")
     for name in ("youngs-modulus", "resilient-modulus", "poisson-ratio", "friction-coefficient"):
@@ -99,6 +119,41 @@ def main(argv: list[str] | None = None) -> int:
             save_calibration_model(training.model, args.model)
             paths = write_calibration_report(args.report, training=training)
             print(paths["markdown"].read_text())
+            return 0
+        if args.command == "generate":
+            from dragline_sim.calibration import generate
+            from dragline_sim.sweep import load_results, run_sweep
+            from dragline_sim.triaxial.experiment import run_triaxial_point
+
+            if args.stage == 1:
+                box = generate.Box(generate.STAGE_ONE)
+            else:
+                earlier = [
+                    r for r in load_results(args.results)
+                    if not r["key"].startswith(f"stage{args.stage}-")
+                ]  # fmt: skip
+                box = generate.refined_box(earlier)
+            print(f"stage {args.stage}: {args.points} points in {box.ranges}")
+            tasks = generate.stage_tasks(
+                args.stage, args.points, box, args.seed, particle_count=args.particles
+            )
+            Path(args.results).parent.mkdir(parents=True, exist_ok=True)
+            records = run_sweep(
+                run_triaxial_point, tasks, args.results, scheduler=args.scheduler,
+                workers=args.workers, threads_per_task=args.threads,
+                progress=not args.no_progress, description=f"stage {args.stage}",
+            )  # fmt: skip
+            done = sum(1 for r in records if r.get("result"))
+            print(f"{done} of {len(tasks)} points finished; results in {args.results}")
+            return 0 if done == len(tasks) else 1
+        if args.command == "dataset":
+            from dragline_sim.calibration import generate
+            from dragline_sim.calibration.dataset import write_dataset_csv
+
+            dataset, provenance = generate.dataset_from_results(args.results)
+            out = write_dataset_csv(dataset, args.out)
+            generate.write_provenance(Path(out).with_suffix(".json"), provenance)
+            print(json.dumps(provenance | {"csv": str(out)}, indent=2))
             return 0
         if args.command == "predict":
             from dragline_sim.calibration.calibrator import load_calibration_model

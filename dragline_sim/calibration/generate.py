@@ -1,0 +1,182 @@
+"""The calibration dataset from this engine's virtual triaxial tests, staged as in thesis 3.2.3.
+
+Stage 1 samples (E*, mu, k*) wide: E* log-uniform over 100 MPa-100 GPa, mu log-uniform over
+0.36-57.3 and k* uniform over 1-5 (the thesis's stage-one ranges), by a Latin hypercube so that
+a few hundred points cover the cube evenly. Later stages keep the points whose tests gave
+properties of real earth materials (3.2.3: E_ym and E_rm 0.01-10 GPa, nu 0.1-0.5, mu_f
+0.26-3.7) and sample the box those points span (in the same scales, widened by 10 % of its
+width on each side, k* from 0.1 as the thesis's later stages allowed).
+
+Every point is one task of :func:`dragline_sim.sweep.run_sweep` (three tests, at 1, 2 and 3
+MPa): results are appended to a JSON Lines file as they finish, so generation resumes where it
+stopped and may span sessions. :func:`dataset_from_results` turns the file into the training
+table (one row per test) with its provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import qmc
+
+from dragline_sim.calibration.dataset import CalibrationDataset, dataset_from_columns
+from dragline_sim.errors import ConfigError
+from dragline_sim.sweep import Task, load_results
+
+PRESSURES_PA = (1e6, 2e6, 3e6)
+# name: (low, high, scale) of the stage-one cube (thesis 3.2.3)
+STAGE_ONE = {
+    "effective_modulus_pa": (1e8, 1e11, "log"),
+    "friction": (0.36, 57.3, "log"),
+    "stiffness_ratio": (1.0, 5.0, "linear"),
+}
+# properties of naturally occurring geomaterials (thesis 3.2.3), used to prune stage one
+EARTH_MATERIAL = {
+    "youngs_modulus_pa": (1e7, 1e10),
+    "resilient_modulus_pa": (1e7, 1e10),
+    "poisson_ratio": (0.1, 0.5),
+    "friction_coefficient": (0.26, 3.7),
+}
+LATER_STAGE_MIN_STIFFNESS_RATIO = 0.1
+
+
+@dataclass(frozen=True)
+class Box:
+    """Sampling ranges: name -> (low, high, "log" | "linear")."""
+
+    ranges: dict
+
+    def sample(self, count: int, seed: int) -> list[dict]:
+        names = list(self.ranges)
+        unit = qmc.LatinHypercube(d=len(names), seed=seed).random(count)
+        points = []
+        for row in unit:
+            point = {}
+            for u, name in zip(row, names, strict=True):
+                low, high, scale = self.ranges[name]
+                if scale == "log":
+                    point[name] = float(
+                        math.exp(math.log(low) + u * (math.log(high) - math.log(low)))
+                    )
+                else:
+                    point[name] = float(low + u * (high - low))
+            points.append(point)
+        return points
+
+
+def stage_tasks(stage: int, count: int, box: Box, seed: int = 0, **settings) -> list[Task]:
+    """``count`` tasks of ``run_triaxial_point`` sampled in ``box``; keys name the stage and
+    the index, so a rerun with the same arguments finds its finished points."""
+    if count < 1:
+        raise ConfigError(f"a stage needs at least one point, got {count}")
+    points = box.sample(count, seed=1000 * stage + seed)
+    return [
+        Task(
+            f"stage{stage}-{i:04d}",
+            {**p, "pressures_pa": list(PRESSURES_PA), "seed": i, **settings},
+        )
+        for i, p in enumerate(points)
+    ]
+
+
+def is_earth_material(test: dict) -> bool:
+    return all(low <= test[name] <= high for name, (low, high) in EARTH_MATERIAL.items())
+
+
+def refined_box(records: Sequence[dict]) -> Box:
+    """The box spanned by the points whose tests all gave earth-material properties."""
+    kept = [
+        r["params"]
+        for r in records
+        if r.get("result") and all(is_earth_material(t) for t in r["result"]["tests"])
+    ]
+    if len(kept) < 2:
+        raise ConfigError(
+            f"only {len(kept)} finished point(s) gave earth-material properties "
+            f"({EARTH_MATERIAL}); run more of the previous stage first"
+        )
+    ranges = {}
+    for name, (_, _, scale) in STAGE_ONE.items():
+        values = np.array([k[name] for k in kept], float)
+        if scale == "log":
+            lo, hi = np.log(values.min()), np.log(values.max())
+            pad = 0.1 * max(hi - lo, 1e-3)
+            ranges[name] = (float(np.exp(lo - pad)), float(np.exp(hi + pad)), "log")
+        else:
+            lo, hi = values.min(), values.max()
+            pad = 0.1 * max(hi - lo, 1e-3)
+            floor = LATER_STAGE_MIN_STIFFNESS_RATIO if name == "stiffness_ratio" else lo - pad
+            ranges[name] = (float(max(lo - pad, floor)), float(hi + pad), "linear")
+    return Box(ranges)
+
+
+def _code_version() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parent,
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, dict]:
+    """One row per finished test of the results file, and its provenance (points, tests,
+    core-seconds, the settings and the code version)."""
+    records = load_results(results_path)
+    columns = {
+        name: []
+        for name in (
+            "effective_modulus", "friction", "stiffness_ratio", "youngs_modulus",
+            "resilient_modulus", "poisson_ratio", "friction_coefficient",
+        )
+    }  # fmt: skip
+    wall = 0.0
+    dropped = 0
+    settings = None
+    for record in records:
+        result = record["result"]
+        wall += float(result.get("wall_time_s", 0.0))
+        settings = settings or result.get("settings")
+        for test in result["tests"]:
+            values = (
+                result["effective_modulus_pa"], result["friction"], result["stiffness_ratio"],
+                test["youngs_modulus_pa"], test["resilient_modulus_pa"], test["poisson_ratio"],
+                test["friction_coefficient"],
+            )  # fmt: skip
+            if not all(math.isfinite(v) for v in values) or not (
+                values[3] > 0 and values[4] > 0 and -1.0 < values[5] < 1.0 and values[6] >= 0
+            ):
+                dropped += 1  # a test whose curve gave no usable property
+                continue
+            for name, value in zip(columns, values, strict=True):
+                columns[name].append(value)
+    if not columns["friction"]:
+        raise ConfigError(f"{results_path}: no finished triaxial tests")
+    dataset = dataset_from_columns(columns, source=str(results_path))
+    provenance = {
+        "results": str(results_path),
+        "points": len(records),
+        "tests": len(columns["friction"]),
+        "tests_dropped": dropped,
+        "core_seconds": wall,
+        "settings": settings,
+        "code_version": _code_version(),
+    }
+    return dataset, provenance
+
+
+def write_provenance(path: str | Path, provenance: dict) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(provenance, indent=2) + "\n")
+    return path

@@ -1,0 +1,78 @@
+"""Staged generation of the calibration dataset (thesis 3.2.3) on this engine's triaxial lab.
+
+References: the stage-one cube of the thesis (E* 0.1-100 GPa, mu 0.36-57.3, k* 1-5); the
+earth-material ranges it prunes by; a Latin hypercube puts one sample in each of n equal slices
+of every axis; and the sweep's own record of what ran.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dragline_sim.calibration import generate
+from dragline_sim.calibration.cli import main as calibrate_main
+from dragline_sim.calibration.dataset import read_dataset_csv
+from dragline_sim.errors import ConfigError
+
+
+def test_stage_one_samples_the_thesis_cube_one_per_slice() -> None:
+    tasks = generate.stage_tasks(1, 20, generate.Box(generate.STAGE_ONE))
+    e = np.array([t.params["effective_modulus_pa"] for t in tasks])
+    mu = np.array([t.params["friction"] for t in tasks])
+    k = np.array([t.params["stiffness_ratio"] for t in tasks])
+    assert e.min() >= 1e8 and e.max() <= 1e11 and mu.min() >= 0.36 and mu.max() <= 57.3
+    assert k.min() >= 1.0 and k.max() <= 5.0
+    slices = np.floor((np.log(e) - math.log(1e8)) / (math.log(1e11) - math.log(1e8)) * 20)
+    assert sorted(slices.astype(int)) == list(range(20))  # Latin hypercube, log scale
+    assert [t.key for t in generate.stage_tasks(1, 20, generate.Box(generate.STAGE_ONE))] == [
+        t.key for t in tasks
+    ]  # the same arguments give the same tasks: a rerun resumes
+
+
+def test_refined_box_spans_the_earth_material_points_only() -> None:
+    good = {"youngs_modulus_pa": 1e9, "resilient_modulus_pa": 8e8, "poisson_ratio": 0.3,
+            "friction_coefficient": 0.5}  # fmt: skip
+    bad = dict(good, poisson_ratio=0.7)
+    records = [
+        {"params": {"effective_modulus_pa": 1e9, "friction": 0.5, "stiffness_ratio": 1.0},
+         "result": {"tests": [good]}},
+        {"params": {"effective_modulus_pa": 1e10, "friction": 2.0, "stiffness_ratio": 2.0},
+         "result": {"tests": [good, good]}},
+        {"params": {"effective_modulus_pa": 1e11, "friction": 50.0, "stiffness_ratio": 5.0},
+         "result": {"tests": [bad]}},
+    ]  # fmt: skip
+    box = generate.refined_box(records)
+    low, high, _ = box.ranges["effective_modulus_pa"]
+    assert 5e8 < low < 1e9 and 1e10 < high < 2e10
+    assert box.ranges["friction"][1] < 3.0
+    assert box.ranges["stiffness_ratio"][0] >= generate.LATER_STAGE_MIN_STIFFNESS_RATIO
+    with pytest.raises(ConfigError, match="earth-material"):
+        generate.refined_box(records[2:])
+
+
+def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
+    """Two CI-sized points (300 spheres, a soft corner of the cube) through the sweep, then the
+    dataset command: one row per test, provenance beside it; a rerun runs nothing."""
+    from dragline_sim.sweep import run_sweep
+    from dragline_sim.triaxial.experiment import run_triaxial_point
+
+    box = generate.Box({"effective_modulus_pa": (5e8, 1e9, "log"), "friction": (0.4, 1.0, "log"),
+                        "stiffness_ratio": (1.0, 1.5, "linear")})  # fmt: skip
+    tasks = generate.stage_tasks(
+        1, 2, box, particle_count=300, inertial_number=5e-4, max_axial_strain=0.05
+    )
+    results = tmp_path / "triaxial.jsonl"
+    records = run_sweep(run_triaxial_point, tasks, results, workers=1, progress=False)
+    assert all(r["result"] for r in records)
+    out = tmp_path / "dataset.csv"
+    assert calibrate_main(["dataset", "--results", str(results), "--out", str(out)]) == 0
+    dataset = read_dataset_csv(out)
+    provenance = (tmp_path / "dataset.json").read_text()
+    assert '"points": 2' in provenance and "code_version" in provenance
+    assert 4 <= dataset.rows <= 6  # three pressures per point, a test may be dropped as unusable
+    lines = results.read_text().count("\n")
+    run_sweep(run_triaxial_point, tasks, results, workers=1, progress=False)
+    assert results.read_text().count("\n") == lines
