@@ -201,14 +201,16 @@ def run_loop(
         )
     supported = [c for c in candidates if c.supported]
     chosen = min(supported, key=lambda c: c.held_out_error) if supported else None
-    predicted = f"predicted_{data.outcome.name}"  # residual against the model's own output too
-    structure_before = residual_analysis.structure(
-        observed - baseline.prediction, {**variables, predicted: baseline.prediction}
-    )
+    # residuals against the model's own output too, unless the observations are one value
+    # (then residual = constant - prediction, a slope of -1 by construction)
+    predicted = f"predicted_{data.outcome.name}"
     after_fit = chosen.fit if chosen else baseline
-    structure_after = residual_analysis.structure(
-        observed - after_fit.prediction, {**variables, predicted: after_fit.prediction}
-    )
+    before_vars, after_vars = dict(variables), dict(variables)
+    if np.ptp(observed) > 0:
+        before_vars[predicted] = baseline.prediction
+        after_vars[predicted] = after_fit.prediction
+    structure_before = residual_analysis.structure(observed - baseline.prediction, before_vars)
+    structure_after = residual_analysis.structure(observed - after_fit.prediction, after_vars)
     return LoopResult(
         data, model, rule, baseline, baseline_held_out, baseline_error, candidates, chosen,
         structure_before, structure_after,

@@ -35,7 +35,8 @@ def plot_residuals(path: Path, result: LoopResult) -> Path:
 
     variables = result.dataset.variables()
     predicted = f"predicted_{result.dataset.outcome.name}"
-    variables[predicted] = result.baseline.prediction
+    if np.ptp(result.dataset.observed) > 0:  # else a slope of -1 by construction (decide.py)
+        variables[predicted] = result.baseline.prediction
     names = list(variables)
     fig, axes = plt.subplots(
         2, len(names), figsize=(3.6 * len(names), 6.0), squeeze=False, sharey="row"
