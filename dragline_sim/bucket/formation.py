@@ -45,6 +45,7 @@ RANGAL = {
 SURFACE_METHOD = "mass_level"  # how Bed.surface_z_m was measured (see surface_height)
 SETTLE_LOCAL_DAMPING = 0.3  # PFC-style local damping while a bed comes to rest (see settle_damped)
 LANDING_MAX_STEPS = 400_000
+COLUMN_ATTEMPTS = 4  # rain-in columns tried, each at 0.7 times the solid fraction of the last
 
 
 @dataclass(frozen=True)
@@ -384,8 +385,19 @@ def deposit(
     density = spec.initial_particle_density
     top = hi.copy()  # rained in from a column at a loose solid fraction of 0.25
     area = float((hi[0] - lo[0]) * (hi[1] - lo[1]))
-    top[2] = lo[2] + max(float(np.sum(4.0 / 3.0 * math.pi * radii**3)) / (0.25 * area), hi[2])
-    position = insert_random(radii, lo, top, rng)
+    solid = float(np.sum(4.0 / 3.0 * math.pi * radii**3))
+    fraction = 0.25
+    for attempt in range(COLUMN_ATTEMPTS):
+        top[2] = lo[2] + max(solid / (fraction * area), hi[2])
+        try:
+            position = insert_random(radii, lo, top, rng)
+            break
+        except ConfigError:
+            # few spheres large against the bin (a coarse fragmentation) jam random insertion
+            # below 0.25: rain them from a looser, taller column
+            if attempt == COLUMN_ATTEMPTS - 1:
+                raise
+            fraction *= 0.7
     sim = _bed_simulation(spec, position, radii, density, lo, hi, threads)
     landed = 2.0 * settle_speed_m_per_s  # most of the bed at rest: the fall is over
     while sim.step_count < LANDING_MAX_STEPS:

@@ -68,3 +68,18 @@ def test_surface_level_is_the_mass_equivalent_height_whatever_the_particle_size(
         )
         level = surface_height(position, np.full(count, radius), [0, 0, 0], [4, 4, 1.0], 0.1)
         assert abs(level - (1.0 - radius)) < radius
+
+
+def test_a_few_spheres_large_against_the_bin_still_deposit() -> None:
+    """Table 3.9's coarsest range (radius 0.95-1.0 m) in a bin 2.7 m deep: random insertion
+    at the usual 0.25 column jams; the deposit rains them from a looser column instead."""
+    from dragline_sim.bucket.formation import FormationSpec, deposit
+
+    spec = FormationSpec(
+        bulk_density_kg_per_m3=1900.0,
+        size={"kind": "uniform", "r_min_m": 0.95, "r_max_m": 1.0},
+        stiffness_scale=0.01,
+    )
+    packing = deposit(spec, [0.0, -4.0, 0.0], [28.6, 4.0, 2.7], seed=0, threads=1)
+    assert len(packing.radius) > 50
+    assert np.all(packing.position[:, 2] - packing.radius > -0.05)  # on the floor, not through it
