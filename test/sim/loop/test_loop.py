@@ -226,3 +226,32 @@ def test_the_report_says_when_too_few_rows_can_support_nothing(tmp_path) -> None
     assert result.chosen_effect == NONE_SUPPORTED
     write_report(tmp_path, result)
     assert "cannot support any effect" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("effect", "errors", "name", "truth"),
+    [
+        ("tilt_bias", {"left_tilt_bias_rad": 0.0087, "right_tilt_bias_rad": 0.0087},
+         "tilt_bias_rad", 0.0087),
+        ("tilt_scale", {"tilt_scale_error": 0.005}, "tilt_scale_error", 0.005),
+        ("baseline_error", {"baseline_error_m": 0.6}, "baseline_error_m", 0.6),
+        ("lens_distortion", {"radial_distortion_k1": 0.3}, "radial_distortion_k1", 0.3),
+        ("mounting_offset", {"forward_offset_m": 3.0}, "forward_offset_m", 3.0),
+    ],
+)  # fmt: skip
+def test_each_rig_error_is_estimable_from_known_ranges(effect, errors, name, truth) -> None:
+    """A survey of 60 objects seen up to 14 degrees off each camera's axis (wide enough for
+    the lens's distortion to show) with one rig error hidden: the loop names it and sizes it
+    within 25 %. (A *difference* between the two tilt biases moves objects sideways, hardly
+    in range: a survey of ranges alone cannot size it, and the loop says none.)"""
+    table = synthetic_survey(
+        60, errors=RigErrors(**errors), seed=0, aim_error_rad=math.radians(14.0), **RIG
+    )
+    data = MeasuredDataset(
+        "survey", "wide survey", "stereo_ranging", RIG, CONDITIONS, Column("range_m", "m"),
+        "rmse", table, order="time_s",
+    )  # fmt: skip
+    figures = run_loop(StereoRangingModel(RIG), data).figures()
+    assert figures["chosen_effect"] == effect
+    assert figures["effect_parameters"][name] == pytest.approx(truth, rel=0.25)
+    assert figures["error_after"] <= 0.5 * figures["error_before"]
