@@ -247,19 +247,20 @@ class Simulation:
         row_start, pair_j, col_start, col_pair = neighbours.build_pair_list(
             self.position, self.radius, self.skin
         )
+        # rolling-spring rows exist only for a ball model with rolling resistance: zeroing P
+        # rows at every rebuild would cost a few % of a step when it is off
+        rolling = self.ball_model.has_rolling_resistance
         if first:
             self.history = new_history(len(pair_j))
-            self.rolling = np.zeros((len(pair_j), N_ROLLING))
+            self.rolling = np.zeros((len(pair_j) if rolling else 0, N_ROLLING))
         else:
             self.history = neighbours.carry_history(
                 self.row_start, self.pair_j, self.history, row_start, pair_j
             )
-            if self.ball_model.has_rolling_resistance:
+            if rolling:
                 self.rolling = neighbours.carry_rows(
                     self.row_start, self.pair_j, self.rolling, row_start, pair_j, -1
                 )
-            else:
-                self.rolling = np.zeros((len(pair_j), N_ROLLING))
         self.row_start, self.pair_j, self.col_start, self.col_pair = (
             row_start,
             pair_j,
@@ -614,7 +615,7 @@ class Simulation:
             raise CheckpointError(f"{path}: checkpoint version {meta.get('version')} unsupported")
         if meta["version"] == 2 and "slot_history" in arrays and "pair_j" in arrays:
             # written before rolling resistance: its (absent) histories were all zero
-            arrays["rolling"] = np.zeros((len(arrays["pair_j"]), N_ROLLING))
+            arrays["rolling"] = np.zeros((0, N_ROLLING))  # the model then had none
             arrays["slot_rolling"] = np.zeros((*arrays["slot_history"].shape[:2], N_ROLLING))
         missing = [name for name in _STATE_ARRAYS if name not in arrays]
         if missing:
