@@ -355,14 +355,19 @@ class Packing:
             )
 
 
-def _criteria(settle_speed_m_per_s: float) -> SettleCriteria:
+SETTLE_MAX_TIME_S = 30.0  # simulated seconds a bed may take to come to rest
+
+
+def _criteria(settle_speed_m_per_s: float, dt: float) -> SettleCriteria:
     """At rest when 99 % of the particles are slower than the settle speed (a few spheres
-    rolling on the surface would keep the maximum up for ever)."""
+    rolling on the surface would keep the maximum up for ever); given up after 400,000 steps
+    or SETTLE_MAX_TIME_S of simulated time, whichever is longer (a wide size range, 2.5-50 cm,
+    has a small time step and fines rattling in the pores of the large spheres for a while)."""
     return SettleCriteria(
         max_speed_m_per_s=settle_speed_m_per_s,
         check_every=500,
         min_steps=2000,
-        max_steps=400_000,
+        max_steps=max(400_000, math.ceil(SETTLE_MAX_TIME_S / dt)),
         speed_quantile=0.99,
     )
 
@@ -409,7 +414,7 @@ def deposit(
             f"the bed did not land within {LANDING_MAX_STEPS} steps; check the "
             "stiffness and time step"
         )
-    steps = sim.step_count + settle_damped(sim, _criteria(settle_speed_m_per_s), progress)
+    steps = sim.step_count + settle_damped(sim, _criteria(settle_speed_m_per_s, sim.dt), progress)
     return Packing(sim.position.copy(), sim.velocity.copy(), sim.radius.copy(), density, steps)
 
 
@@ -458,7 +463,6 @@ def build_bed(
             threads=threads,
             progress=progress,
         )
-    criteria = _criteria(settle_speed_m_per_s)
     density = packing.particle_density_kg_per_m3
     radii = packing.radius
     sim = _bed_simulation(spec, packing.position, radii, density, lo, hi, threads, packing.velocity)
@@ -490,7 +494,7 @@ def build_bed(
         sim = _bed_simulation(
             spec, sim.position, sim.radius, density, lo, hi, threads, sim.velocity
         )
-        steps += settle_damped(sim, criteria, progress)
+        steps += settle_damped(sim, _criteria(settle_speed_m_per_s, sim.dt), progress)
     surface = surface_height(sim.position, sim.radius, lo, hi, 2.0 * radii.max())
     return Bed(
         position=sim.position.copy(),
