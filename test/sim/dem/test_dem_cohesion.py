@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from energy_drop import critical_step, drop_balance
 
 from dragline_sim.dem.boundaries import Plane, box_walls
 from dragline_sim.dem.contact import LinearContactModel
@@ -114,34 +115,15 @@ def test_a_cohesive_pile_stands_taller() -> None:
 
 
 def test_energy_balance_closes_with_cohesion() -> None:
-    rng = np.random.default_rng(0)
-    grid = np.array([(i, j, k) for k in range(8) for j in range(4) for i in range(4)], float)
-    position = grid * 0.0125 + 0.0075 + rng.uniform(-0.001, 0.001, (len(grid), 3))
-    kn = 1.0e4
     model = LinearContactModel(
-        normal_stiffness=kn,
+        normal_stiffness=1.0e4,
         friction=0.5,
         normal_damping_ratio=0.3,
         shear_damping_ratio=0.3,
         surface_energy=1.0,
     )
-    mass = 4.0 / 3.0 * math.pi * 0.004**3 * DENSITY
-    sim = Simulation(
-        position,
-        rng.uniform(0.004, 0.005, len(position)),
-        DENSITY,
-        ball_model=model,
-        planes=box_walls((0, 0, 0), (0.05, 0.05, 0.5)),
-        dt=0.05 * math.sqrt(mass / kn),
-    )
-    start = sim.energies()["balance"]
-    worst = 0.0
-    for _ in range(60):
-        sim.step(200)
-        worst = max(worst, abs(sim.energies()["balance"] - start))
-    end = sim.energies()
-    dissipated = end["slip_work"] + end["dashpot_work"]
-    assert end["strain"] < 0.0 or dissipated > 0.0
+    worst, dissipated = drop_balance(model, 0.05 * critical_step(1.0e4))
+    assert dissipated > 0.0
     assert worst < 0.01 * dissipated, f"balance off by {worst / dissipated:.2%} of dissipation"
 
 

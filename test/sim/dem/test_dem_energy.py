@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from energy_drop import drop_balance, lattice
 
 from dragline_sim.dem.boundaries import box_walls
 from dragline_sim.dem.contact import LinearContactModel
@@ -30,21 +31,12 @@ BOX = 0.08  # m, square floor side
 pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
-def _lattice(n_side: int, layers: int, spacing: float, z0: float, rng) -> np.ndarray:
-    grid = np.arange(n_side) * spacing + 0.5 * spacing + 0.001
-    position = np.array(
-        [[x, y, z0 + k * spacing] for k in range(layers) for y in grid for x in grid]
-    )
-    position[:, :2] += rng.uniform(-0.001, 0.001, (len(position), 2))
-    return position
-
-
 @pytest.fixture(scope="module")
 def settled_packing() -> tuple[np.ndarray, np.ndarray]:
     """432 polydisperse spheres settled under gravity in an open box (frictionless, damped, so
     that the packing is in equilibrium without any shear-spring history)."""
     rng = np.random.default_rng(0)
-    position = _lattice(6, 12, 0.0125, 0.007, rng)
+    position = lattice(6, 12, 0.0125, 0.007, rng)
     radius = rng.uniform(R_MIN, R_MAX, len(position))
     model = LinearContactModel(
         normal_stiffness=KN, shear_stiffness=0.0, friction=0.0, normal_damping_ratio=0.5
@@ -98,32 +90,14 @@ def test_total_energy_is_conserved_without_damping(settled_packing, friction: fl
 
 
 def _drop(dt_fraction: float, duration: float = 0.3) -> tuple[float, float]:
-    """128 spheres dropped into a box, damped and frictional, no local damping.
+    """128 spheres dropped into a box, damped and frictional, no local damping (energy_drop).
 
     Returns (largest |balance - balance_0| over the run, energy dissipated by slip + dashpots).
     """
-    rng = np.random.default_rng(0)
-    position = _lattice(4, 8, 0.0125, 0.02, rng)
-    radius = rng.uniform(R_MIN, R_MAX, len(position))
     model = LinearContactModel(
         normal_stiffness=KN, friction=0.5, normal_damping_ratio=0.3, shear_damping_ratio=0.3
     )
-    sim = Simulation(
-        position,
-        radius,
-        DENSITY,
-        ball_model=model,
-        planes=box_walls((0, 0, 0), (0.06, 0.06, 0.5)),
-        dt=dt_fraction * CRITICAL_STEP,
-    )
-    start = sim.energies()["balance"]
-    chunk = 200
-    worst = 0.0
-    for _ in range(int(duration / (chunk * sim.dt))):
-        sim.step(chunk)
-        worst = max(worst, abs(sim.energies()["balance"] - start))
-    end = sim.energies()
-    return worst, end["slip_work"] + end["dashpot_work"]
+    return drop_balance(model, dt_fraction * CRITICAL_STEP, duration)
 
 
 @pytest.mark.parametrize("dt_fraction", [0.1, 0.02])
