@@ -247,8 +247,9 @@ class Simulation:
         row_start, pair_j, col_start, col_pair = neighbours.build_pair_list(
             self.position, self.radius, self.skin
         )
-        # rolling-spring rows exist only for a ball model with rolling resistance: zeroing P
-        # rows at every rebuild would cost a few % of a step when it is off
+        # rolling-spring rows exist only for a ball model with rolling resistance: otherwise
+        # every rebuild would zero P x 6 floats for nothing (an estimate, not measured: about
+        # 15 MB at 40,000 particles)
         rolling = self.ball_model.has_rolling_resistance
         if first:
             self.history = new_history(len(pair_j))
