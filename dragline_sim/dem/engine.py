@@ -145,7 +145,9 @@ class Simulation:
 
         self.slot_key = np.full((n, facet_slots), forces.KEY_EMPTY, dtype=np.int64)
         self.slot_history = np.zeros((n, facet_slots, N_HISTORY))
-        self.slot_rolling = np.zeros((n, facet_slots, N_ROLLING))
+        # rolling-history slots only when a boundary's model has rolling resistance (width 0
+        # otherwise: 6 floats per slot less memory and copying; the facet kernel reads the width)
+        self.slot_rolling = np.zeros((n, facet_slots, self._facet_rolling_width()))
         self.slot_normal = np.zeros((n, facet_slots, 3))
         self.slot_body = np.full((n, facet_slots), -1, dtype=np.int64)
         self.slot_force = np.zeros((n, facet_slots, 3))
@@ -164,6 +166,15 @@ class Simulation:
             [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
         ).reshape(-1, len(self._ball_params))
         self._init_servos()
+
+    def _facet_rolling_width(self) -> int:
+        """Rolling-history columns a facet slot needs: N_ROLLING if any boundary's contact
+        model has rolling resistance, else 0."""
+        rolling = any(
+            (b.model or self.wall_model).has_rolling_resistance
+            for b in [*self.planes, *self.meshes]
+        )
+        return N_ROLLING if rolling else 0
 
     def _init_servos(self) -> None:
         """Servo targets (W,) N (NaN: no servo), gains and speed caps of the planes."""
@@ -617,7 +628,7 @@ class Simulation:
         if meta["version"] == 2 and "slot_history" in arrays and "pair_j" in arrays:
             # written before rolling resistance: its (absent) histories were all zero
             arrays["rolling"] = np.zeros((0, N_ROLLING))  # the model then had none
-            arrays["slot_rolling"] = np.zeros((*arrays["slot_history"].shape[:2], N_ROLLING))
+            arrays["slot_rolling"] = np.zeros((*arrays["slot_history"].shape[:2], 0))
         missing = [name for name in _STATE_ARRAYS if name not in arrays]
         if missing:
             raise CheckpointError(f"{path} lacks arrays {missing}: truncated or foreign file")
@@ -662,6 +673,10 @@ class Simulation:
         for name in _STATE_ARRAYS:
             setattr(sim, name, np.ascontiguousarray(arrays[name]))
         sim._init_parameters()
+        if sim.slot_rolling.shape[2] < sim._facet_rolling_width():
+            raise CheckpointError(
+                f"{path}: its boundaries have rolling resistance but no rolling histories"
+            )
         build_vertices = sim.mesh_vertices_at_build
         sim._prepare_meshes()
         sim.mesh_vertices_at_build = build_vertices

@@ -18,7 +18,6 @@ from numba import njit, prange
 from dragline_sim.dem.contact import (
     H_OVERLAP,
     N_HISTORY,
-    N_ROLLING,
     P_ROLLING_FRICTION,
     P_SURFACE_ENERGY,
     R_DASHPOT,
@@ -316,7 +315,7 @@ def _closest_point_is(px, py, pz, q, vertices, faces, f, tol2) -> bool:
     return (qx - q[0]) ** 2 + (qy - q[1]) ** 2 + (qz - q[2]) ** 2 < tol2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def facet_forces(
     position,
     velocity,
@@ -366,7 +365,7 @@ def facet_forces(
     near_boundary (N,) bool, from the last neighbour rebuild, marks the balls that may touch a
     plane or have mesh candidates; the others are skipped.
     Slots (N, S): key (int64; KEY_EMPTY when free), history (N, S, N_HISTORY), rolling history
-    (N, S, N_ROLLING; used by bodies whose model has rolling resistance), normal (N, S, 3),
+    (N, S, N_ROLLING) when a body's model has rolling resistance, else (N, S, 0), normal (N, S, 3),
     body (N, S), force on the body (N, S, 3) and contact point (N, S, 3) for body resultants.
     inertia (N,): moments of inertia of the balls, for the rolling dashpot.
     Adds the facet forces/torques to force/torque (N, 3), and accumulates slip, dashpot and
@@ -379,6 +378,7 @@ def facet_forces(
     n = position.shape[0]
     n_planes = plane_point.shape[0]
     n_slots = slot_key.shape[1]
+    n_rolling = slot_rolling.shape[2]  # 0 when no body has rolling resistance
     slot_overflows = 0
     candidate_overflows = 0
     scratch_key = np.empty((threads, n_slots), dtype=np.int64)
@@ -392,8 +392,8 @@ def facet_forces(
     scratch_used = np.empty((threads, n_slots), dtype=np.bool_)
     scratch_body_old = np.empty((threads, n_slots), dtype=np.int64)
     scratch_history = np.empty((threads, n_slots, N_HISTORY))
-    scratch_old_rolling = np.empty((threads, n_slots, N_ROLLING))
-    scratch_rolling = np.empty((threads, n_slots, N_ROLLING))
+    scratch_old_rolling = np.empty((threads, n_slots, n_rolling))
+    scratch_rolling = np.empty((threads, n_slots, n_rolling))
     cand_kind = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
     cand_id = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
     cand_face = np.empty((threads, MAX_MESH_CANDIDATES), dtype=np.int64)
@@ -543,7 +543,7 @@ def facet_forces(
             old_used[o] = False
             for f in range(N_HISTORY):
                 old_history[o, f] = slot_history[i, o, f]
-            for f in range(N_ROLLING):
+            for f in range(n_rolling):
                 old_rolling[o, f] = slot_rolling[i, o, f]
             for d in range(3):
                 old_normal[o, d] = slot_normal[i, o, d]
@@ -552,7 +552,7 @@ def facet_forces(
         for k in range(count):
             for f in range(N_HISTORY):
                 hist[k, f] = 0.0
-            for f in range(N_ROLLING):
+            for f in range(n_rolling):
                 roll[k, f] = 0.0
             hist[k, H_OVERLAP] = math.nan
             match = -1
@@ -578,7 +578,7 @@ def facet_forces(
                 old_used[match] = True
                 for f in range(N_HISTORY):
                     hist[k, f] = old_history[match, f]
-                for f in range(N_ROLLING):
+                for f in range(n_rolling):
                     roll[k, f] = old_rolling[match, f]
         e_slip = 0.0
         e_dashpot = 0.0
@@ -681,7 +681,7 @@ def facet_forces(
             slot_body[i, k] = new_body[k]
             for f in range(N_HISTORY):
                 slot_history[i, k, f] = hist[k, f]
-            for f in range(N_ROLLING):
+            for f in range(n_rolling):
                 slot_rolling[i, k, f] = roll[k, f]
             for d in range(3):
                 slot_normal[i, k, d] = new_n[k, d]

@@ -15,14 +15,14 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _damped(f: float, v: float, local_damping: float) -> float:
     if local_damping == 0.0 or v == 0.0:
         return f
     return f - local_damping * abs(f) * (1.0 if v > 0.0 else -1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _half_kick(i, velocity, spin, force, torque, mass, inertia, gravity, half, local_damping):
     """v += (F/m + g) dt/2 and w += T/I dt/2 for particle i; returns its new speed squared."""
     m = mass[i]
@@ -35,7 +35,7 @@ def _half_kick(i, velocity, spin, force, torque, mass, inertia, gravity, half, l
     return speed2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _drift(i, position, velocity, dt, position_at_build):
     """x += v dt (eq. 3.5) for particle i; returns its squared displacement since the rebuild."""
     moved = 0.0
@@ -46,7 +46,7 @@ def _drift(i, position, velocity, dt, position_at_build):
     return moved
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def kick_drift(position, velocity, spin, force, torque, mass, inertia, gravity, dt,
                local_damping, position_at_build):  # fmt: skip
     """Half kick then drift; returns the largest squared displacement since the last rebuild.
@@ -62,7 +62,7 @@ def kick_drift(position, velocity, spin, force, torque, mass, inertia, gravity, 
     return largest
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def kick_kick_drift(position, velocity, spin, force, torque, mass, inertia, gravity, dt,
                     local_damping, position_at_build, speed_limit):  # fmt: skip
     """:func:`kick` of one step and :func:`kick_drift` of the next in one sweep (the same
@@ -85,7 +85,7 @@ def kick_kick_drift(position, velocity, spin, force, torque, mass, inertia, grav
     return bad, largest
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def kick(velocity, spin, force, torque, mass, inertia, gravity, dt, local_damping, speed_limit):
     """Second half kick; returns the number of particles whose speed is NaN or over the limit."""
     half = 0.5 * dt

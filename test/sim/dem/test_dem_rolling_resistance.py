@@ -21,7 +21,7 @@ import pytest
 from energy_drop import critical_step, drop_balance
 
 from dragline_sim.dem.boundaries import Plane, box_walls
-from dragline_sim.dem.contact import LinearContactModel
+from dragline_sim.dem.contact import N_ROLLING, LinearContactModel
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.errors import ConfigError
 
@@ -160,6 +160,17 @@ def test_rolling_history_survives_a_checkpoint(tmp_path) -> None:
     np.testing.assert_array_equal(resumed.position, sim.position)
     np.testing.assert_array_equal(resumed.slot_rolling, sim.slot_rolling)
     assert np.any(sim.slot_rolling != 0.0)
+
+
+def test_facet_rolling_slots_exist_only_when_a_boundary_has_rolling_resistance() -> None:
+    """Without rolling resistance on any boundary the facet slots carry no rolling columns
+    (memory per particle); with it on a wall they carry N_ROLLING, and the kernel fills them."""
+    _, _, _, rolling = _rolling_sphere(0.2, 0.3, 0.05)
+    _, _, _, plain = _rolling_sphere(0.0, 0.3, 0.05, eta_r=0.0)
+    assert rolling.slot_rolling.shape[2] == N_ROLLING
+    assert plain.slot_rolling.shape[2] == 0
+    plain.step(100)  # the kernel runs on zero-width rolling slots
+    assert np.all(np.isfinite(plain.position))
 
 
 @pytest.mark.parametrize(
