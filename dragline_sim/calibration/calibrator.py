@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from types import MappingProxyType
@@ -74,6 +74,7 @@ TARGET_MODEL_UNITS = MappingProxyType(
         "effective_modulus": ("GPa", PA_PER_GPA),
         "friction": ("1", 1.0),
         "stiffness_ratio": ("1", 1.0),
+        "rolling_friction": ("1", 1.0),
     }
 )
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
@@ -81,23 +82,26 @@ _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction
 
 @dataclass(frozen=True)
 class CalibrationModel:
-    """Predicts E* (Pa), mu and k* from formation properties (SI, positive nu).
+    """Predicts E* (Pa), mu, k* and mu_r from formation properties (SI, positive nu).
 
     Attributes:
         feature_names: the columns the regressors take (:mod:`.features`).
         xgboost: the fitted regressor per target, in its model unit (:data:`TARGET_MODEL_UNITS`).
         polynomial: the baseline per target, same units.
         metadata: what ``calibration_model.json`` records (metrics, parameters, versions).
+        fixed: targets that did not vary in the training data (SI), e.g. k* = 1 as the thesis
+            fixed it or mu_r = 0 for tests without rolling resistance: predicted as that value.
     """
 
     feature_names: tuple[str, ...]
     xgboost: Mapping[str, XGBRegressor]
     polynomial: Mapping[str, PolynomialModel]
     metadata: Mapping[str, Any]
+    fixed: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def targets(self) -> tuple[str, ...]:
-        return tuple(self.xgboost)
+        return (*self.xgboost, *self.fixed)
 
     def features(self, properties: Mapping[str, ArrayLike]) -> FeatureMatrix:
         """The feature matrix of ``properties`` (keys ``youngs_modulus`` [Pa],
@@ -119,7 +123,8 @@ class CalibrationModel:
         return matrix
 
     def predict(self, properties: Mapping[str, ArrayLike]) -> dict[str, float | np.ndarray]:
-        """XGBoost predictions ``{effective_modulus [Pa], friction, stiffness_ratio}``.
+        """XGBoost predictions ``{effective_modulus [Pa], friction, stiffness_ratio,
+        rolling_friction}`` (fixed targets: their training value).
 
         Scalars in give floats out; arrays of shape (n,) give arrays of shape (n,).
         """
@@ -140,6 +145,8 @@ class CalibrationModel:
         for target, predict in predictors.items():
             values = np.asarray(predict(x), dtype=np.float64) * TARGET_MODEL_UNITS[target][1]
             out[target] = float(values[0]) if scalar else values
+        for target, value in self.fixed.items():
+            out[target] = float(value) if scalar else np.full(x.shape[0], float(value))
         return out
 
 
@@ -181,7 +188,10 @@ def train_calibration_model(
     matrix = dataset_features(dataset)
     groups = duplicate_groups(matrix.values)
     train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
-    targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS}
+    fixed = {
+        t: float(dataset.column(t)[0]) for t in TARGETS if np.ptp(dataset.column(t)[train]) == 0
+    }
+    targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS if t not in fixed}
     fits = {
         t: fit_target(matrix.values, y, train, test, settings, groups) for t, y in targets.items()
     }
@@ -203,6 +213,7 @@ def train_calibration_model(
             "ranges": {k: list(v) for k, v in settings.ranges.items()},
         },
         "targets": {t: _target_record(t, fit) for t, fit in fits.items()},
+        "fixed_targets": fixed,
         **_versions(code),
     }
     model = CalibrationModel(
@@ -210,6 +221,7 @@ def train_calibration_model(
         xgboost={t: fit.xgboost.estimator for t, fit in fits.items()},
         polynomial={t: fit.polynomial for t, fit in fits.items()},
         metadata=meta,
+        fixed=MappingProxyType(fixed),
     )
     return CalibrationTraining(model, matrix, targets, train, test, fits, settings)
 
@@ -287,6 +299,7 @@ def save_calibration_model(model: CalibrationModel, folder: str | Path) -> Path:
         "format_version": FORMAT_VERSION,
         "feature_names": list(model.feature_names),
         **{k: v for k, v in model.metadata.items() if k not in ("format", "format_version")},
+        "fixed_targets": dict(model.fixed),
     }
     targets = dict(record.get("targets", {}))
     for target, regressor in model.xgboost.items():
@@ -350,5 +363,12 @@ def load_calibration_model(folder: str | Path) -> CalibrationModel:
         xgb_models[target] = regressor
     if not xgb_models:
         raise CalibrationModelFileError(f"{path} lists no targets")
+    try:
+        fixed = {str(t): float(v) for t, v in record.get("fixed_targets", {}).items()}
+    except (AttributeError, TypeError, ValueError) as err:
+        raise CalibrationModelFileError(f"{path}: fixed_targets is malformed ({err})") from err
+    unknown = sorted(set(fixed) - set(TARGET_MODEL_UNITS))
+    if unknown:
+        raise CalibrationModelFileError(f"{path} has unknown fixed targets {unknown}")
     meta = {k: v for k, v in record.items() if k != "feature_names"}
-    return CalibrationModel(names, xgb_models, polynomials, meta)
+    return CalibrationModel(names, xgb_models, polynomials, meta, MappingProxyType(fixed))

@@ -7,6 +7,7 @@ from a formation's measured properties).
     dragline calibrate dataset                           # their training CSV
     dragline calibrate predict MODEL --youngs-modulus 2.8e8 --resilient-modulus 2.35e8 \\
         --poisson-ratio 0.36 --friction-coefficient 0.87
+    dragline calibrate formation MODEL --refinements 3   # Rangal round trip (Table 3.4)
 """
 
 from __future__ import annotations
@@ -92,7 +93,34 @@ def _parser() -> argparse.ArgumentParser:
             required=True,
             help="Pa for moduli; Poisson's ratio positive (thesis: -v_pr)",
         )
+    formation = sub.add_parser(
+        "formation",
+        help="predict a formation's micro-parameters, run the triaxial test with them, score "
+        "it as Table 3.4 and refine in the simulator (default: the Rangal formation)",
+    )
+    formation.add_argument("model", help="model folder written by `train`")
+    for name, (value, unit) in _RANGAL.items():
+        formation.add_argument(
+            f"--{name}", type=float, default=value, help=f"{unit} (default Rangal, Table 3.3)"
+        )
+    formation.add_argument(
+        "--refinements", type=int, default=3, help="triaxial points after the ML one (3)"
+    )
+    formation.add_argument("--particles", type=int, default=1000, help="spheres per specimen")
+    formation.add_argument("--threads", type=int, default=None, help="Numba threads")
+    formation.add_argument(
+        "--out", default="runs/calibration/round_trip", help="folder for round_trip.json/.md"
+    )
     return parser
+
+
+# Table 3.3: the Rangal formation's measured properties (SI; Poisson's ratio positive)
+_RANGAL = {
+    "youngs-modulus": (0.280e9, "Pa"),
+    "resilient-modulus": (0.235e9, "Pa"),
+    "poisson-ratio": (0.36, "positive nu (thesis: -v_pr)"),
+    "friction-coefficient": (0.87, "mu_f, eq. 3.26"),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,10 +197,59 @@ def main(argv: list[str] | None = None) -> int:
             )
             print(json.dumps(prediction, indent=2))
             return 0
+        if args.command == "formation":
+            return _formation(args)
     except DraglineSimError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 1
+
+
+def _formation(args) -> int:
+    import numba
+
+    from dragline_sim.calibration.calibrator import load_calibration_model
+    from dragline_sim.calibration.roundtrip import (
+        best_step,
+        round_trip,
+        round_trip_markdown,
+        triaxial_properties,
+    )
+
+    if args.threads:
+        numba.set_num_threads(args.threads)
+    model = load_calibration_model(args.model)
+    target = {
+        "youngs_modulus": args.youngs_modulus,
+        "resilient_modulus": args.resilient_modulus,
+        "poisson_ratio": args.poisson_ratio,
+        "friction_coefficient": args.friction_coefficient,
+    }
+
+    def report(index, step):
+        errors = ", ".join(f"{k} {v:+.2f} %" for k, v in step.errors_pct.items())
+        print(f"step {index}: {dict(step.parameters)} -> {errors}", flush=True)
+
+    steps = round_trip(
+        target,
+        model.predict,
+        triaxial_properties(particle_count=args.particles),
+        refinements=args.refinements,
+        progress=report,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "model": str(args.model),
+        "target": target,
+        "steps": [s.as_dict() for s in steps],
+        "best_step": steps.index(best_step(steps)),
+        "particles": args.particles,
+    }
+    (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")
+    (out / "round_trip.md").write_text(round_trip_markdown(target, steps))
+    print((out / "round_trip.md").read_text())
+    return 0
 
 
 if __name__ == "__main__":

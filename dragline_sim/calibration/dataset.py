@@ -3,7 +3,9 @@
 Columns (the virtual triaxial test writes them):
 
 * targets, the DEM micro-parameters: ``effective_modulus`` (E*, Pa), ``friction`` (contact
-  friction coefficient mu, 1) and ``stiffness_ratio`` (k* = k_s / k_n, 1);
+  friction coefficient mu, 1), ``stiffness_ratio`` (k* = k_s / k_n, 1) and, beyond the thesis,
+  ``rolling_friction`` (rolling-resistance coefficient mu_r, 1; optional: 0 where a file has no
+  such column, as for tests run without rolling resistance);
 * predictors, the measured macro-properties: ``youngs_modulus`` (E_ym, Pa), ``resilient_modulus``
   (E_rm, Pa), ``poisson_ratio`` (conventional positive nu, 1; the thesis writes v_pr = -nu) and
   ``friction_coefficient`` (mu_f, 1, eq. 3.26).
@@ -27,6 +29,7 @@ from dragline_sim.calibration.errors import CalibrationDataError
 
 __all__ = [
     "COLUMN_UNITS",
+    "OPTIONAL_COLUMNS",
     "PREDICTORS",
     "TARGETS",
     "CalibrationDataset",
@@ -36,12 +39,14 @@ __all__ = [
     "write_dataset_csv",
 ]
 
-TARGETS = ("effective_modulus", "friction", "stiffness_ratio")
+TARGETS = ("effective_modulus", "friction", "stiffness_ratio", "rolling_friction")
+OPTIONAL_COLUMNS = {"rolling_friction": 0.0}  # column: its value where a file lacks it
 PREDICTORS = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 COLUMN_UNITS = {
     "effective_modulus": "Pa",
     "friction": "1",
     "stiffness_ratio": "1",
+    "rolling_friction": "1",
     "youngs_modulus": "Pa",
     "resilient_modulus": "Pa",
     "poisson_ratio": "1",
@@ -57,6 +62,7 @@ class CalibrationDataset:
         effective_modulus: E*, Pa.
         friction: contact friction coefficient mu.
         stiffness_ratio: k* = k_s / k_n.
+        rolling_friction: mu_r, the rolling-resistance coefficient (0: none).
         youngs_modulus: E_ym, Pa (eq. 3.23).
         resilient_modulus: E_rm, Pa (eq. 3.24).
         poisson_ratio: nu > 0 (the thesis's v_pr = -nu, eq. 3.25).
@@ -67,6 +73,7 @@ class CalibrationDataset:
     effective_modulus: np.ndarray
     friction: np.ndarray
     stiffness_ratio: np.ndarray
+    rolling_friction: np.ndarray
     youngs_modulus: np.ndarray
     resilient_modulus: np.ndarray
     poisson_ratio: np.ndarray
@@ -91,6 +98,11 @@ def dataset_from_columns(columns: Mapping[str, ArrayLike], source: str = "") -> 
             modulus is not positive, nu >= 1 (the thesis's shear modulus diverges) or a friction
             value or k* is negative, or there are fewer than two rows.
     """
+    length = next((np.size(columns[n]) for n in COLUMN_UNITS if n in columns), 0)
+    columns = {
+        **{n: np.full(length, value) for n, value in OPTIONAL_COLUMNS.items()},
+        **columns,
+    }
     missing = [name for name in COLUMN_UNITS if name not in columns]
     if missing:
         raise CalibrationDataError(
@@ -110,7 +122,7 @@ def dataset_from_columns(columns: Mapping[str, ArrayLike], source: str = "") -> 
             )
     for name in ("effective_modulus", "youngs_modulus", "resilient_modulus"):
         _require(arrays[name] > 0, name, "must be positive (Pa)")
-    for name in ("friction", "stiffness_ratio", "friction_coefficient"):
+    for name in ("friction", "stiffness_ratio", "rolling_friction", "friction_coefficient"):
         _require(arrays[name] >= 0, name, "must not be negative")
     _require(arrays["poisson_ratio"] < 1, "poisson_ratio", "must be below 1 (positive nu)")
     return CalibrationDataset(**arrays, source=source)

@@ -2,7 +2,11 @@
 
 Stage 1 samples (E*, mu, k*) wide: E* log-uniform over 100 MPa-100 GPa, mu log-uniform over
 0.36-57.3 and k* uniform over 1-5 (the thesis's stage-one ranges), by a Latin hypercube so that
-a few hundred points cover the cube evenly. Later stages keep the points whose tests gave
+a few hundred points cover the cube evenly. Beyond the thesis, a fourth micro-parameter, the
+rolling-resistance coefficient mu_r, is sampled uniform over 0-2: PFC's clumps or shaped
+particles give the thesis's friction coefficients, but this engine's spheres stay below mu_f
+about 0.55 without it (README, `bench/triaxial_rolling.py`), so a dataset without mu_r could
+not reach the Rangal formation's mu_f = 0.87. Later stages keep the points whose tests gave
 properties of real earth materials (3.2.3: E_ym and E_rm 0.01-10 GPa, nu 0.1-0.5, mu_f
 0.26-3.7) and sample the box those points span (in the same scales, widened by 10 % of its
 width on each side, k* from 0.1 as the thesis's later stages allowed).
@@ -35,6 +39,7 @@ STAGE_ONE = {
     "effective_modulus_pa": (1e8, 1e11, "log"),
     "friction": (0.36, 57.3, "log"),
     "stiffness_ratio": (1.0, 5.0, "linear"),
+    "rolling_friction": (0.0, 2.0, "linear"),  # mu_r: beyond the thesis (module docstring)
 }
 # properties of naturally occurring geomaterials (thesis 3.2.3), used to prune stage one
 EARTH_MATERIAL = {
@@ -44,6 +49,8 @@ EARTH_MATERIAL = {
     "friction_coefficient": (0.26, 3.7),
 }
 LATER_STAGE_MIN_STIFFNESS_RATIO = 0.1
+# lower bounds of the refined linear ranges (k*: the thesis's later stages went down to 0.1)
+LATER_STAGE_FLOORS = {"stiffness_ratio": LATER_STAGE_MIN_STIFFNESS_RATIO, "rolling_friction": 0.0}
 
 
 @dataclass(frozen=True)
@@ -92,7 +99,7 @@ def is_earth_material(test: dict) -> bool:
 def refined_box(records: Sequence[dict]) -> Box:
     """The box spanned by the points whose tests all gave earth-material properties."""
     kept = [
-        r["params"]
+        {"rolling_friction": 0.0, **r["params"]}  # points of a stage sampled without mu_r
         for r in records
         if r.get("result") and all(is_earth_material(t) for t in r["result"]["tests"])
     ]
@@ -111,7 +118,7 @@ def refined_box(records: Sequence[dict]) -> Box:
         else:
             lo, hi = values.min(), values.max()
             pad = 0.1 * max(hi - lo, 1e-3)
-            floor = LATER_STAGE_MIN_STIFFNESS_RATIO if name == "stiffness_ratio" else lo - pad
+            floor = LATER_STAGE_FLOORS.get(name, lo - pad)
             ranges[name] = (float(max(lo - pad, floor)), float(hi + pad), "linear")
     return Box(ranges)
 
@@ -137,8 +144,8 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
     columns = {
         name: []
         for name in (
-            "effective_modulus", "friction", "stiffness_ratio", "youngs_modulus",
-            "resilient_modulus", "poisson_ratio", "friction_coefficient",
+            "effective_modulus", "friction", "stiffness_ratio", "rolling_friction",
+            "youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient",
         )
     }  # fmt: skip
     wall = 0.0
@@ -151,11 +158,12 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
         for test in result["tests"]:
             values = (
                 result["effective_modulus_pa"], result["friction"], result["stiffness_ratio"],
+                float(result.get("settings", {}).get("rolling_friction", 0.0)),
                 test["youngs_modulus_pa"], test["resilient_modulus_pa"], test["poisson_ratio"],
                 test["friction_coefficient"],
             )  # fmt: skip
             if not all(math.isfinite(v) for v in values) or not (
-                values[3] > 0 and values[4] > 0 and -1.0 < values[5] < 1.0 and values[6] >= 0
+                values[4] > 0 and values[5] > 0 and -1.0 < values[6] < 1.0 and values[7] >= 0
             ):
                 dropped += 1  # a test whose curve gave no usable property
                 continue

@@ -51,7 +51,12 @@ __all__ = [
 
 MODELS = ("xgboost", "polynomial")
 _MODEL_TITLES = {"xgboost": "XGBoost", "polynomial": "Polynomial regression"}
-_LABELS = {"effective_modulus": "E* (GPa)", "friction": "mu", "stiffness_ratio": "k*"}
+_LABELS = {
+    "effective_modulus": "E* (GPa)",
+    "friction": "mu",
+    "stiffness_ratio": "k*",
+    "rolling_friction": "mu_r",
+}
 # Figures 5.9-5.12: the property whose partial dependence each shows.
 PDP_FEATURES = {
     "fric_coeff": "mu_f",
@@ -90,6 +95,7 @@ def calibration_figures(
             "dataset_sha256": meta["dataset"]["sha256"],
             "code_version": meta["code_version"],
             "hyper_parameters": {t: dict(f.xgboost.params) for t, f in training.fits.items()},
+            "fixed_targets": dict(training.model.fixed),
             **_by_model(
                 {
                     "xgboost": {t: f.xgboost_metrics for t, f in training.fits.items()},
@@ -151,9 +157,17 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
             *_table(
                 "Held-out rows beside the thesis's Table 5.1",
                 {"ours": figures, "Table 5.1": thesis},
-                TARGETS,
+                tuple(t for t in TARGETS if t in figures["xgboost"]),
             ),
         ]
+        fixed = figures.get("fixed_targets", {})
+        if fixed:
+            lines += [
+                "Constant in the data, so predicted as that value: "
+                + ", ".join(f"{_LABELS[t]} = {v:g}" for t, v in fixed.items())
+                + ".",
+                "",
+            ]
     if "appendix_b" in figures:
         b = figures["appendix_b"]
         columns = {f"ours ({b['scheme']})": b}

@@ -27,7 +27,15 @@ def test_predictions_are_si_and_follow_the_known_map(small_training, synthetic_d
     model = small_training.model
     test = small_training.test_index
     predicted = model.predict(_properties(synthetic_dataset, test))
-    assert set(predicted) == {"effective_modulus", "friction", "stiffness_ratio"}
+    assert set(predicted) == {
+        "effective_modulus",
+        "friction",
+        "stiffness_ratio",
+        "rolling_friction",
+    }
+    # the synthetic data have no rolling resistance: mu_r is fixed at 0, not learnt
+    assert model.fixed == {"rolling_friction": 0.0}
+    np.testing.assert_array_equal(predicted["rolling_friction"], 0.0)
     actual = synthetic_dataset.effective_modulus[test]
     assert np.sqrt(np.mean((predicted["effective_modulus"] - actual) ** 2)) < 0.3e9  # Pa
     for target in ("friction", "stiffness_ratio"):
@@ -69,8 +77,27 @@ def test_save_load_round_trip_gives_identical_predictions(
     assert record["targets"]["effective_modulus"]["model_unit"] == "GPa"
     assert set(record["targets"]["friction"]["test"]) == {"xgboost", "polynomial"}
     assert sorted(p.name for p in path.parent.iterdir()) == sorted(
-        [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.targets]
+        [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.xgboost]
     )
+    assert loaded.fixed == model.fixed
+
+
+def test_a_varying_rolling_friction_is_learnt_as_a_fourth_target(synthetic_dataset):
+    """mu_r (beyond the thesis) gets its own regressor when the tests varied it; here it is a
+    steep function of mu_f that the fitted model follows on held-out rows."""
+    from conftest import SMALL_SEARCH, _logistic, synthetic_columns
+
+    from dragline_sim.calibration import dataset_from_columns, train_calibration_model
+
+    columns = synthetic_columns(300)
+    columns["rolling_friction"] = 1.5 * _logistic((columns["friction_coefficient"] - 0.4) / 0.01)
+    training = train_calibration_model(dataset_from_columns(columns), SMALL_SEARCH, code="test")
+    assert "rolling_friction" in training.model.xgboost and not training.model.fixed
+    test = training.test_index
+    predicted = training.model.predict({p: columns[p][test] for p in PROPERTIES})[
+        "rolling_friction"
+    ]
+    assert np.sqrt(np.mean((predicted - columns["rolling_friction"][test]) ** 2)) < 0.15
 
 
 def test_load_refuses_missing_or_foreign_folders(small_training, tmp_path):

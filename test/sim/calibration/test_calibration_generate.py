@@ -23,8 +23,11 @@ def test_stage_one_samples_the_thesis_cube_one_per_slice() -> None:
     e = np.array([t.params["effective_modulus_pa"] for t in tasks])
     mu = np.array([t.params["friction"] for t in tasks])
     k = np.array([t.params["stiffness_ratio"] for t in tasks])
+    mu_r = np.array([t.params["rolling_friction"] for t in tasks])
     assert e.min() >= 1e8 and e.max() <= 1e11 and mu.min() >= 0.36 and mu.max() <= 57.3
     assert k.min() >= 1.0 and k.max() <= 5.0
+    assert mu_r.min() >= 0.0 and mu_r.max() <= 2.0  # beyond the thesis: rolling resistance
+    assert sorted(np.floor(mu_r / 2.0 * 20).astype(int)) == list(range(20))
     slices = np.floor((np.log(e) - math.log(1e8)) / (math.log(1e11) - math.log(1e8)) * 20)
     assert sorted(slices.astype(int)) == list(range(20))  # Latin hypercube, log scale
     assert [t.key for t in generate.stage_tasks(1, 20, generate.Box(generate.STAGE_ONE))] == [
@@ -49,6 +52,8 @@ def test_refined_box_spans_the_earth_material_points_only() -> None:
     assert 5e8 < low < 1e9 and 1e10 < high < 2e10
     assert box.ranges["friction"][1] < 3.0
     assert box.ranges["stiffness_ratio"][0] >= generate.LATER_STAGE_MIN_STIFFNESS_RATIO
+    low, high, _ = box.ranges["rolling_friction"]  # points sampled without it: mu_r = 0
+    assert low == 0.0 and high < 0.01
     with pytest.raises(ConfigError, match="earth-material"):
         generate.refined_box(records[2:])
 
@@ -60,7 +65,8 @@ def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
     from dragline_sim.triaxial.experiment import run_triaxial_point
 
     box = generate.Box({"effective_modulus_pa": (5e8, 1e9, "log"), "friction": (0.4, 1.0, "log"),
-                        "stiffness_ratio": (1.0, 1.5, "linear")})  # fmt: skip
+                        "stiffness_ratio": (1.0, 1.5, "linear"),
+                        "rolling_friction": (0.2, 0.5, "linear")})  # fmt: skip
     tasks = generate.stage_tasks(
         1, 2, box, particle_count=300, inertial_number=5e-4, max_axial_strain=0.05
     )
@@ -73,6 +79,7 @@ def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
     provenance = (tmp_path / "dataset.json").read_text()
     assert '"points": 2' in provenance and "code_version" in provenance
     assert 4 <= dataset.rows <= 6  # three pressures per point, a test may be dropped as unusable
+    assert np.all((dataset.rolling_friction >= 0.2) & (dataset.rolling_friction <= 0.5))
     lines = results.read_text().count("\n")
     run_sweep(run_triaxial_point, tasks, results, workers=1, progress=False)
     assert results.read_text().count("\n") == lines

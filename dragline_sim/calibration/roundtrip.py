@@ -1,0 +1,240 @@
+"""Calibrate a formation and check it in the simulator: the round trip of thesis 3.2.5.
+
+Given a formation's measured properties, the calibration model predicts the DEM
+micro-parameters; a virtual triaxial test with them gives the properties back, scored as
+Table 3.4 scores them: ``% error = (measured - simulated) / measured * 100`` for E_ym, E_sm
+(eq. 3.27 as the thesis evaluates it), Poisson's ratio and mu_f.
+
+Beyond the thesis, the gap is then closed in the simulator itself: each refinement asks the
+model for the parameters of *corrected* properties, the target scaled by target / simulated
+for the moduli and mu_f and shifted by target - simulated for Poisson's ratio, so that a model
+that is biased but monotone still walks the simulated properties onto the target. Every step
+is a full triaxial point (three pressures); the step with the smallest worst error is the
+answer.
+
+The core, :func:`round_trip`, takes the model's ``predict`` and the simulator as plain
+callables; :func:`triaxial_properties` is the simulator the CLI passes (``dragline calibrate
+formation``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from dragline_sim.calibration.errors import CalibrationDataError
+from dragline_sim.calibration.features import thesis_poisson_ratio, thesis_shear_modulus
+
+__all__ = [
+    "PROPERTIES",
+    "TABLE_3_4",
+    "RoundTripStep",
+    "best_step",
+    "corrected_query",
+    "property_errors_pct",
+    "round_trip",
+    "round_trip_markdown",
+    "triaxial_properties",
+    "with_shear_modulus",
+]
+
+PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
+SCORED = ("youngs_modulus", "shear_modulus", "poisson_ratio", "friction_coefficient")
+# Table 3.4 (Rangal formation): measured, the thesis's simulated value and its % error, SI
+# units, Poisson's ratio positive (the thesis prints v_pr = -nu: -0.36 and -0.43).
+TABLE_3_4 = MappingProxyType(
+    {
+        "youngs_modulus": (0.280e9, 0.257e9, 8.21),
+        "shear_modulus": (0.215e9, 0.225e9, -4.46),
+        "poisson_ratio": (0.36, 0.43, -19.4),
+        "friction_coefficient": (0.87, 0.81, 7.24),
+    }
+)
+NU_RANGE = (0.01, 0.49)  # a corrected query's Poisson's ratio stays physical
+
+
+@dataclass(frozen=True)
+class RoundTripStep:
+    """One triaxial point of the round trip.
+
+    Attributes:
+        query: the properties the model was asked for (SI, positive nu).
+        parameters: the micro-parameters it predicted (SI).
+        simulated: the properties the triaxial test gave (SI; with ``shear_modulus``).
+        errors_pct: Table 3.4's % error per scored property.
+    """
+
+    query: Mapping[str, float]
+    parameters: Mapping[str, float]
+    simulated: Mapping[str, float]
+    errors_pct: Mapping[str, float]
+
+    @property
+    def worst_error_pct(self) -> float:
+        return float(max(abs(e) for e in self.errors_pct.values()))
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "query": dict(self.query),
+            "parameters": dict(self.parameters),
+            "simulated": dict(self.simulated),
+            "errors_pct": dict(self.errors_pct),
+            "worst_error_pct": self.worst_error_pct,
+        }
+
+
+def with_shear_modulus(properties: Mapping[str, float]) -> dict[str, float]:
+    """The properties plus E_sm by eq. 3.27 as the thesis evaluates it (Pa)."""
+    shear = thesis_shear_modulus(
+        properties["youngs_modulus"], thesis_poisson_ratio(properties["poisson_ratio"])
+    )
+    return {**properties, "shear_modulus": float(shear)}
+
+
+def property_errors_pct(measured: Mapping[str, float], simulated: Mapping[str, float]):
+    """Table 3.4's % error, (measured - simulated) / measured * 100, per scored property."""
+    m, s = with_shear_modulus(measured), with_shear_modulus(simulated)
+    return {name: float((m[name] - s[name]) / m[name] * 100.0) for name in SCORED}
+
+
+def corrected_query(
+    query: Mapping[str, float], target: Mapping[str, float], simulated: Mapping[str, float]
+) -> dict[str, float]:
+    """The next properties to ask the model for: moduli and mu_f times target / simulated,
+    Poisson's ratio plus target - simulated (kept within NU_RANGE)."""
+    out = {}
+    for name in PROPERTIES:
+        if name == "poisson_ratio":
+            value = query[name] + target[name] - simulated[name]
+            out[name] = float(np.clip(value, *NU_RANGE))
+        else:
+            if not simulated[name] > 0:
+                raise CalibrationDataError(
+                    f"the triaxial test gave {name} = {simulated[name]}; cannot correct by ratio"
+                )
+            out[name] = float(query[name] * target[name] / simulated[name])
+    return out
+
+
+def round_trip(
+    target: Mapping[str, float],
+    predict: Callable[[Mapping[str, float]], Mapping[str, float]],
+    simulate: Callable[[Mapping[str, float]], Mapping[str, float]],
+    refinements: int = 3,
+    progress: Callable[[int, RoundTripStep], None] | None = None,
+) -> list[RoundTripStep]:
+    """The model's prediction and ``refinements`` corrected ones, each run in the simulator.
+
+    Args:
+        target: measured properties (keys :data:`PROPERTIES`, SI, positive nu).
+        predict: properties -> micro-parameters (the calibration model's ``predict``).
+        simulate: micro-parameters -> properties (keys :data:`PROPERTIES`).
+        refinements: triaxial points after the first (0: the ML prediction alone).
+        progress: called with (step index, step) after each step.
+    """
+    missing = [p for p in PROPERTIES if p not in target]
+    if missing:
+        raise CalibrationDataError(f"target properties lack {missing} (SI units)")
+    if refinements < 0:
+        raise CalibrationDataError(f"refinements must be >= 0, got {refinements}")
+    query = {p: float(target[p]) for p in PROPERTIES}
+    steps: list[RoundTripStep] = []
+    for index in range(refinements + 1):
+        parameters = {k: float(v) for k, v in predict(query).items()}
+        simulated = {p: float(v) for p, v in simulate(parameters).items()}
+        step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
+        steps.append(step)
+        if progress is not None:
+            progress(index, step)
+        if index < refinements:
+            query = corrected_query(query, target, simulated)
+    return steps
+
+
+def best_step(steps: list[RoundTripStep]) -> RoundTripStep:
+    """The step with the smallest worst |% error|."""
+    return min(steps, key=lambda s: s.worst_error_pct)
+
+
+def triaxial_properties(
+    pressures_pa=(1e6, 2e6, 3e6), seed: int = 0, **settings: Any
+) -> Callable[[Mapping[str, float]], dict[str, float]]:
+    """The simulator for :func:`round_trip`: one triaxial point (``run_triaxial_point``) at
+    the given micro-parameters, its properties averaged over the pressures. ``settings``:
+    TriaxialSettings overrides (e.g. ``particle_count``)."""
+    from dragline_sim.triaxial.experiment import run_triaxial_point
+
+    def simulate(parameters: Mapping[str, float]) -> dict[str, float]:
+        point = run_triaxial_point(
+            effective_modulus_pa=parameters["effective_modulus"],
+            friction=parameters["friction"],
+            stiffness_ratio=parameters.get("stiffness_ratio", 1.0),
+            pressures_pa=pressures_pa,
+            seed=seed,
+            **{"rolling_friction": parameters.get("rolling_friction", 0.0), **settings},
+        )
+        mean = point["mean"]
+        return {
+            "youngs_modulus": mean["youngs_modulus_pa"],
+            "resilient_modulus": mean["resilient_modulus_pa"],
+            "poisson_ratio": mean["poisson_ratio"],
+            "friction_coefficient": mean["friction_coefficient"],
+        }
+
+    return simulate
+
+
+_LABELS = {
+    "youngs_modulus": ("E_ym (GPa)", 1e-9),
+    "shear_modulus": ("E_sm (GPa)", 1e-9),
+    "poisson_ratio": ("nu", 1.0),
+    "friction_coefficient": ("mu_f", 1.0),
+}
+
+
+def round_trip_markdown(target: Mapping[str, float], steps: list[RoundTripStep]) -> str:
+    """Table 3.4 beside each step of the round trip."""
+    measured = with_shear_modulus(target)
+    head = ["| property | measured | thesis (Table 3.4) | thesis % error |"]
+    rule = ["|---|---|---|---|"]
+    for k in range(len(steps)):
+        head.append(f" step {k} | step {k} % error |")
+        rule.append("---|---|")
+    lines = [
+        "# Formation round trip (thesis 3.2.5, Table 3.4)",
+        "",
+        "Step 0 is the calibration model's prediction alone; later steps refine it in the "
+        "simulator (dragline_sim/calibration/roundtrip.py). % error = (measured - simulated) / "
+        "measured * 100, as Table 3.4 prints it.",
+        "",
+        "".join(head),
+        "".join(rule),
+    ]
+    for name in SCORED:
+        label, scale = _LABELS[name]
+        thesis_value, thesis_error = TABLE_3_4[name][1:]
+        row = f"| {label} | {measured[name] * scale:.4g} | {thesis_value * scale:.4g} | "
+        row += f"{thesis_error:+.2f} |"
+        for step in steps:
+            simulated = with_shear_modulus(step.simulated)[name] * scale
+            row += f" {simulated:.4g} | {step.errors_pct[name]:+.2f} |"
+        lines.append(row)
+    lines += [
+        "",
+        "| step | E* (GPa) | mu | k* | mu_r | worst abs % error |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, step in enumerate(steps):
+        p = step.parameters
+        lines.append(
+            f"| {k} | {p['effective_modulus'] * 1e-9:.4g} | {p['friction']:.4g} | "
+            f"{p.get('stiffness_ratio', 1.0):.4g} | {p.get('rolling_friction', 0.0):.4g} | "
+            f"{step.worst_error_pct:.2f} |"
+        )
+    best = steps.index(best_step(steps))
+    lines += ["", f"Best: step {best} (worst |error| {steps[best].worst_error_pct:.2f} %)."]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,118 @@
+"""The formation round trip (thesis 3.2.5): Table 3.4's error formula, and the refinement that
+closes the gap in the simulator.
+
+References: Table 3.4's own rows (measured, simulated, % error), and a closed-form simulator
+whose exact inverse is known, against which a deliberately biased "model" is refined.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dragline_sim.calibration import roundtrip
+from dragline_sim.calibration.errors import CalibrationDataError
+
+RANGAL = {
+    "youngs_modulus": 0.280e9,
+    "resilient_modulus": 0.235e9,
+    "poisson_ratio": 0.36,
+    "friction_coefficient": 0.87,
+}
+
+
+def test_the_error_formula_reproduces_table_3_4() -> None:
+    thesis = {name: row[1] for name, row in roundtrip.TABLE_3_4.items()}
+    simulated = {**RANGAL, **{k: v for k, v in thesis.items() if k != "shear_modulus"}}
+    errors = roundtrip.property_errors_pct(RANGAL, simulated)
+    assert errors["youngs_modulus"] == pytest.approx(8.21, abs=0.01)
+    assert errors["poisson_ratio"] == pytest.approx(-19.4, abs=0.1)
+    assert errors["friction_coefficient"] == pytest.approx(7.24, abs=0.4)  # 0.81 is rounded
+
+
+def _simulator(parameters):
+    """A closed-form 'triaxial test': E_ym = E*/100, E_rm = 0.8 E_ym, nu = 0.2 + 0.05 k*,
+    mu_f = 0.45 + 0.2 mu_r + 0.01 mu."""
+    youngs = parameters["effective_modulus"] / 100.0
+    return {
+        "youngs_modulus": youngs,
+        "resilient_modulus": 0.8 * youngs,
+        "poisson_ratio": 0.2 + 0.05 * parameters["stiffness_ratio"],
+        "friction_coefficient": 0.45
+        + 0.2 * parameters["rolling_friction"]
+        + 0.01 * parameters["friction"],
+    }
+
+
+def _biased_model(properties):
+    """The simulator's inverse, wrong by 40 % in E*, 30 % in k* and 25 % in mu_r."""
+    return {
+        "effective_modulus": 140.0 * properties["youngs_modulus"],
+        "friction": 0.5,
+        "stiffness_ratio": 1.3 * (properties["poisson_ratio"] - 0.2) / 0.05,
+        "rolling_friction": 0.75 * (properties["friction_coefficient"] - 0.455) / 0.2,
+    }
+
+
+def test_refinement_closes_a_biased_models_gap_in_the_simulator() -> None:
+    steps = roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=4)
+    first, last = steps[0], steps[-1]
+    assert first.errors_pct["youngs_modulus"] == pytest.approx(-40.0, abs=1e-6)
+    assert first.worst_error_pct > 20.0
+    assert last.worst_error_pct < 1.0
+    worst = [s.worst_error_pct for s in steps]
+    assert worst == sorted(worst, reverse=True)  # each refinement gets closer
+    assert roundtrip.best_step(steps) is last
+
+
+def test_an_exact_model_needs_no_refinement() -> None:
+    def exact(properties):
+        return {
+            "effective_modulus": 100.0 * properties["youngs_modulus"],
+            "friction": 0.5,
+            "stiffness_ratio": (properties["poisson_ratio"] - 0.2) / 0.05,
+            "rolling_friction": (properties["friction_coefficient"] - 0.455) / 0.2,
+        }
+
+    steps = roundtrip.round_trip(RANGAL, exact, _simulator, refinements=0)
+    assert len(steps) == 1 and steps[0].worst_error_pct < 1e-9
+
+
+def test_bad_targets_are_refused() -> None:
+    with pytest.raises(CalibrationDataError, match="lack"):
+        roundtrip.round_trip({"youngs_modulus": 1e8}, _biased_model, _simulator)
+    with pytest.raises(CalibrationDataError, match="refinements"):
+        roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=-1)
+
+
+def test_cli_round_trip_runs_the_real_triaxial_lab(small_training, tmp_path, capsys) -> None:
+    """`dragline calibrate formation`: a saved model, one real (CI-sized) triaxial point, the
+    report beside Table 3.4."""
+    from dragline_sim.calibration import save_calibration_model
+    from dragline_sim.calibration.cli import main
+
+    save_calibration_model(small_training.model, tmp_path / "model")
+    out = tmp_path / "trip"
+    code = main(
+        [
+            "formation",
+            str(tmp_path / "model"),
+            "--refinements",
+            "0",
+            "--particles",
+            "300",
+            "--out",
+            str(out),
+        ]  # fmt: skip
+    )
+    assert code == 0
+    record = json.loads((out / "round_trip.json").read_text())
+    (step,) = record["steps"]
+    assert set(step["errors_pct"]) == set(roundtrip.TABLE_3_4)
+    assert all(np.isfinite(v) for v in step["errors_pct"].values())
+    assert 0.0 < step["simulated"]["poisson_ratio"] < 0.5
+    markdown = (out / "round_trip.md").read_text()
+    assert "| E_ym (GPa) | 0.28 | 0.257 | +8.21 |" in markdown
+    assert "step 0" in capsys.readouterr().out
