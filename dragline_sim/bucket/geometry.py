@@ -483,6 +483,8 @@ def from_bucket_frame(points_bucket: ArrayLike, rotation: ArrayLike, translation
     return np.asarray(points_bucket, dtype=float) @ rot.T + t
 
 
+SIDE_INCLINATION_RANGE_DEG = (0.0, 30.0)  # where the preset's capacity solve looks
+
 # Esco Mark IV (thesis Table 3.5): width, height, length and rated capacity are the table's;
 # the rear and lip shape and the teeth are assumptions; the side inclination is solved for.
 _ESCO_MARK_IV = BucketDesign(
@@ -491,14 +493,28 @@ _ESCO_MARK_IV = BucketDesign(
 )  # fmt: skip
 
 
+ESCO_MARK_IV_RATED_M3 = 42.8  # Table 3.5's rated capacity
+# the capacity the thesis's text gives the same bucket in the Newlands field trial and in its
+# PFC model (3.3.7: "the 47m^3 capacity Esco Mark IV"; Figure 3.30)
+ESCO_MARK_IV_FIELD_TRIAL_M3 = 47.0
+
+
 @functools.cache
-def esco_mark_iv() -> BucketDesign:
-    """The Esco Mark IV of Table 3.5, with the side inclination (brentq) making the struck
-    capacity equal the rated 42.8 m^3 (to 1e-9 relative)."""
-    base = _ESCO_MARK_IV
+def esco_mark_iv(capacity_m3: float = ESCO_MARK_IV_RATED_M3) -> BucketDesign:
+    """The Esco Mark IV of Table 3.5 (4.0 x 2.7 x 5.2 m), with the side inclination (brentq)
+    making the struck capacity equal ``capacity_m3`` (to 1e-9 relative; Table 3.5's rated
+    42.8 m^3 by default), which is also its rated capacity for fill factors."""
+    base = replace(_ESCO_MARK_IV, rated_capacity_m3=float(capacity_m3))
 
     def excess(angle: float) -> float:
-        return struck_capacity_m3(replace(base, side_inclination_deg=angle)) - 42.8
+        return struck_capacity_m3(replace(base, side_inclination_deg=angle)) - capacity_m3
 
-    angle = brentq(excess, 0.0, 30.0, xtol=1e-12, rtol=1e-12)
+    low, high = excess(SIDE_INCLINATION_RANGE_DEG[1]), excess(SIDE_INCLINATION_RANGE_DEG[0])
+    if not low <= 0.0 <= high:
+        raise ConfigError(
+            f"an Esco Mark IV of 4.0 x 2.7 x 5.2 m holds {low + capacity_m3:.1f}-"
+            f"{high + capacity_m3:.1f} m^3 (side walls at {SIDE_INCLINATION_RANGE_DEG[1]:g}-"
+            f"{SIDE_INCLINATION_RANGE_DEG[0]:g} degrees); {capacity_m3} m^3 asked"
+        )
+    angle = brentq(excess, *SIDE_INCLINATION_RANGE_DEG, xtol=1e-12, rtol=1e-12)
     return replace(base, side_inclination_deg=float(angle))

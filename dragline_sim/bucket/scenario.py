@@ -13,6 +13,7 @@
     [bucket]
     preset = "esco_mark_iv"       # or file = "bucket.stl" with rated_capacity_m3
     scale = 1.0                   # preset: geometric scale; file: file units -> metres
+    capacity_m3 = 42.8            # preset: struck (= rated) capacity; sets the side inclination
     mass_kg = 37000.0             # empty bucket (Table 3.5: 37 t)
     # any BucketDesign field overrides the preset, e.g. side_inclination_deg = 12.0
 
@@ -54,7 +55,7 @@ RUN_DEFAULTS = {
     "checkpoint_every_s": 2.0,
     "alpha_f": "1 - fill",
 }
-BUCKET_KEYS = {"preset", "file", "scale", "rated_capacity_m3", "mass_kg"}
+BUCKET_KEYS = {"preset", "file", "scale", "capacity_m3", "rated_capacity_m3", "mass_kg"}
 PRESETS = ("esco_mark_iv",)
 
 
@@ -235,6 +236,15 @@ def _check_bucket(bucket: dict, where: str) -> None:
         )
     if "file" in bucket and "rated_capacity_m3" not in bucket:
         raise ConfigError(f"{where} [bucket]: a bucket file needs rated_capacity_m3 (m^3)")
+    if "capacity_m3" in bucket:
+        clash = sorted({"file", "side_inclination_deg", "rated_capacity_m3"} & set(bucket))
+        if clash:
+            raise ConfigError(
+                f"{where} [bucket]: capacity_m3 sets a preset's side inclination and rated "
+                f"capacity; it cannot go with {clash}"
+            )
+        if not isinstance(bucket["capacity_m3"], int | float) or not bucket["capacity_m3"] > 0:
+            raise ConfigError(f"{where} [bucket]: capacity_m3 must be a positive number (m^3)")
     if not bucket.get("mass_kg", 37000.0) > 0:
         raise ConfigError(f"{where} [bucket]: mass_kg must be positive")
 

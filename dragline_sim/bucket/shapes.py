@@ -67,10 +67,11 @@ def scaled(design: geometry.BucketDesign, factor: float) -> geometry.BucketDesig
 
 
 def design_of(bucket: dict) -> geometry.BucketDesign:
-    """The preset, scaled by the scenario's ``scale`` (default 1), with its design overrides."""
+    """The preset at the scenario's ``capacity_m3`` (default Table 3.5's 42.8 m^3), scaled by
+    its ``scale`` (default 1), with its design overrides."""
     names = {f.name for f in fields(geometry.BucketDesign)}
     overrides = {k: v for k, v in bucket.items() if k in names}
-    base = geometry.esco_mark_iv()
+    base = geometry.esco_mark_iv(float(bucket.get("capacity_m3", geometry.ESCO_MARK_IV_RATED_M3)))
     if float(bucket.get("scale", 1.0)) != 1.0:
         base = scaled(base, float(bucket["scale"]))
     if not overrides:

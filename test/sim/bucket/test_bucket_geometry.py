@@ -78,6 +78,21 @@ def test_esco_mark_iv_reproduces_table_3_5():
     assert not d.arch  # the thesis omits the arch and rigging
 
 
+def test_esco_mark_iv_at_the_field_trial_capacity_keeps_table_3_5_dimensions():
+    """3.3.7 gives the field trial's Mark IV 47 m^3: same outer size, steeper sides, and the
+    hand-integrated cross-section (independent of the solver) holds 47 m^3."""
+    rated, field = esco_mark_iv(), esco_mark_iv(47.0)
+    assert (field.width_m, field.height_m, field.length_m) == (4.0, 2.7, 5.2)
+    assert field.rated_capacity_m3 == 47.0
+    assert _hand_capacity(field) == pytest.approx(47.0, rel=5e-3)
+    assert 0.0 <= field.side_inclination_deg < rated.side_inclination_deg
+
+
+def test_an_unreachable_capacity_is_refused_with_the_reachable_range():
+    with pytest.raises(ConfigError, match="holds .* m\\^3"):
+        esco_mark_iv(80.0)
+
+
 @pytest.mark.parametrize("design", [BOX, INCLINED, esco_mark_iv()], ids=["box", "inclined", "esco"])
 def test_surface_is_consistent_and_normals_point_into_the_bucket(design):
     surface = bucket_surface(replace(design, teeth=0))

@@ -45,6 +45,16 @@ def test_newlands_is_table_3_5() -> None:
             "rated_capacity",
         ),
         ("[formation]\nbulk_density_kg_per_m3 = 1900\n[bucket]\npreset = 'dipper'\n", "preset"),
+        (
+            "[formation]\nbulk_density_kg_per_m3 = 1900\n[bucket]\npreset = 'esco_mark_iv'\n"
+            "capacity_m3 = 47.0\nside_inclination_deg = 5.0\n",
+            "capacity_m3",
+        ),
+        (
+            "[formation]\nbulk_density_kg_per_m3 = 1900\n[bucket]\npreset = 'esco_mark_iv'\n"
+            "capacity_m3 = 500.0\n",
+            "holds",
+        ),
         ("[formation]\nbulk_density_kg_per_m3 = 1900\n[drag]\npitch_deg = 80\n", "pitch"),
         ("[formation]\nbulk_density_kg_per_m3 = 1900\n[weather]\nrain = 1\n", "unknown tables"),
         ("not toml [", "not valid TOML"),
