@@ -17,7 +17,14 @@ from dragline_perception.detection.classes import CLASS_NAMES
 from dragline_perception.evaluation._common import check_inputs, check_iou_threshold, plain, ratio
 from dragline_perception.evaluation.box_ops import pairwise_iou
 
-__all__ = ["UNDETECTED", "ConfusionResult", "confusion_matrix", "match_detections"]
+__all__ = [
+    "SIZE_BINS",
+    "UNDETECTED",
+    "ConfusionResult",
+    "confusion_matrix",
+    "detection_rate_by_size",
+    "match_detections",
+]
 
 UNDETECTED = "Undetected"
 
@@ -218,3 +225,46 @@ def confusion_matrix(
             matrix[row, column] += 1
         num_detections += np.bincount(kept.labels[counted], minlength=num_classes)
     return ConfusionResult(class_names, matrix, num_detections, iou_threshold, score_threshold)
+
+
+#: COCO's object-size bins, on the square root of the box area (px): small < 32, large >= 96.
+SIZE_BINS = (("small", 0.0, 32.0), ("medium", 32.0, 96.0), ("large", 96.0, float("inf")))
+
+
+def detection_rate_by_size(
+    ground_truth: Sequence[ImageAnnotation],
+    detections: Sequence[ImageDetections],
+    iou_threshold: float = 0.5,
+    score_threshold: float = 0.5,
+    bins=SIZE_BINS,
+    class_names: Sequence[str] = CLASS_NAMES,
+) -> dict[str, dict[str, float]]:
+    """Detection rate per object size (the same class-agnostic assignment as
+    :func:`confusion_matrix`, difficult objects left out).
+
+    Args:
+        bins: ``(name, low, high)`` on sqrt(box area) in pixels, low inclusive; COCO's by
+            default.
+
+    Returns:
+        ``{name: {"objects": n, "detected": d, "rate": d / n (nan if n = 0)}}``.
+    """
+    check_inputs(ground_truth, detections, len(class_names))
+    check_iou_threshold(iou_threshold)
+    sides, found = [], []
+    for truth, image_detections in zip(ground_truth, detections, strict=True):
+        kept = image_detections.above(score_threshold)
+        assigned = match_detections(truth.boxes, kept.boxes, kept.scores, iou_threshold)
+        keep = ~truth.difficult
+        widths = truth.boxes[:, 2] - truth.boxes[:, 0]
+        heights = truth.boxes[:, 3] - truth.boxes[:, 1]
+        sides.append(np.sqrt(np.clip(widths * heights, 0.0, None))[keep])
+        found.append((assigned >= 0)[keep])
+    side = np.concatenate(sides) if sides else np.zeros(0)
+    hit = np.concatenate(found) if found else np.zeros(0, dtype=bool)
+    out = {}
+    for name, low, high in bins:
+        inside = (side >= low) & (side < high)
+        n, d = int(inside.sum()), int(hit[inside].sum())
+        out[name] = {"objects": n, "detected": d, "rate": float(ratio(d, n))}
+    return out

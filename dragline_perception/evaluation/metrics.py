@@ -16,9 +16,11 @@ of counts; rates are derived from them, ``nan`` where their denominator is 0, an
 from __future__ import annotations
 
 from dragline_perception.evaluation.confusion import (
+    SIZE_BINS,
     UNDETECTED,
     ConfusionResult,
     confusion_matrix,
+    detection_rate_by_size,
     match_detections,
 )
 from dragline_perception.evaluation.errors import EvaluationError
@@ -49,6 +51,8 @@ __all__ = [
     "average_precision",
     "confusion_matrix",
     "detection_rate_by_phase",
+    "detection_rate_by_size",
+    "SIZE_BINS",
     "match_detections",
     "ranked_precision_recall",
     "sample_frames",

@@ -36,6 +36,11 @@ THESIS_FIGURES = {
 }
 
 
+#: score thresholds at which the detection rate is also reported (a safety system may trade
+#: precision for it; the thesis's threshold is a 99 % detection rate)
+OPERATING_POINTS = (0.05, 0.1, 0.2, 0.3, 0.5)
+
+
 def held_out_scenes(
     count: int, seed: int = 0, size: int = 300
 ) -> list[tuple[np.ndarray, ImageAnnotation]]:
@@ -65,7 +70,11 @@ def evaluate_detector(
     """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``."""
     from tqdm import tqdm
 
-    from dragline_perception.evaluation.metrics import confusion_matrix, voc_map
+    from dragline_perception.evaluation.metrics import (
+        confusion_matrix,
+        detection_rate_by_size,
+        voc_map,
+    )
     from dragline_perception.evaluation.report import plot_class_metrics, plot_confusion_matrix
 
     truth = [annotation for _, annotation in samples]
@@ -96,6 +105,16 @@ def evaluate_detector(
         "iou_threshold": iou_threshold,
         "count_difficult": count_difficult,
         "seconds": round(seconds, 2),
+        # where the misses are: COCO size bins, and the rate at lower score thresholds
+        "detection_rate_by_size": detection_rate_by_size(
+            truth, detections, iou_threshold, score_threshold, class_names=names
+        ),
+        "detection_rate_by_score_threshold": {
+            f"{t:g}": confusion_matrix(
+                truth, detections, iou_threshold, t, count_difficult, class_names=names
+            ).detection_rate
+            for t in OPERATING_POINTS
+        },
     }
     if out_dir is not None:
         out = Path(out_dir)

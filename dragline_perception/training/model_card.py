@@ -33,6 +33,31 @@ def _training_summary(run_dir: Path) -> dict:
     }
 
 
+def _misses(metrics: dict) -> list[str]:
+    """Where the undetected objects are: by COCO size bin and against the score threshold."""
+    if "detection_rate_by_size" not in metrics:
+        return []
+    pct = lambda v: "-" if v != v else f"{100 * v:.1f} %"  # noqa: E731
+    lines = [
+        "Where the misses are (same set; size is sqrt(box area) at 300 px):",
+        "",
+        "| objects | count | detection rate |",
+        "|---|---|---|",
+    ]
+    bounds = {"small": "< 32 px", "medium": "32-96 px", "large": ">= 96 px"}
+    for name, row in metrics["detection_rate_by_size"].items():
+        lines.append(f"| {name} ({bounds.get(name, '')}) | {row['objects']} | {pct(row['rate'])} |")
+    points = metrics.get("detection_rate_by_score_threshold", {})
+    if points:
+        lines += [
+            "",
+            "Detection rate at lower score thresholds (precision falls as it rises): "
+            + ", ".join(f"{pct(rate)} at {t}" for t, rate in points.items())
+            + ".",
+        ]
+    return [*lines, ""]
+
+
 def write_model_card(
     run_dir: str | Path, metrics: dict, out_dir: str | Path, model_file: str, machine: str
 ) -> tuple[Path, Path]:
@@ -121,6 +146,7 @@ def write_model_card(
             if "video_bucket_detection_rate" in metrics
             else []
         ),
+        *_misses(metrics),
         "Reproduce: `dragline evaluate --count "
         f"{metrics['images']} --video --out <folder>` (plots: `confusion.png`, "
         "`class_metrics.png`; this run's are in `docs/dragnet_eval/`).",
@@ -137,3 +163,52 @@ def write_model_card(
     md_path = out_dir / "MODEL_CARD.md"
     md_path.write_text("\n".join(lines))
     return json_path, md_path
+
+
+def main(argv=None) -> int:
+    """Re-evaluate a model on the held-out scenes (and the video protocol) and write its card."""
+    import argparse
+
+    from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
+    from dragline_perception.training.evaluate import (
+        evaluate_detector,
+        held_out_scenes,
+        video_protocol,
+    )
+
+    models = Path(BUNDLED_MODEL).parent
+    parser = argparse.ArgumentParser(
+        prog="python -m dragline_perception.training.model_card",
+        description="Evaluate a DragNet checkpoint on the held-out synthetic scenes and the "
+        "0.2 fps video protocol, then write model_card.json and MODEL_CARD.md.",
+    )
+    parser.add_argument("--model", default=str(BUNDLED_MODEL), help="checkpoint (bundled)")
+    parser.add_argument("--run-dir", default=str(models / "training_run"), help="its run folder")
+    parser.add_argument("--out", default=str(models), help="folder for the card (models/)")
+    parser.add_argument("--eval-dir", default="docs/dragnet_eval", help="metrics and plots")
+    parser.add_argument("--count", type=int, default=300, help="held-out scenes (300)")
+    parser.add_argument("--score-threshold", type=float, default=0.5)
+    parser.add_argument(
+        "--machine", default="this project's 2-core CPU VM (no GPU), shared with other work"
+    )
+    args = parser.parse_args(argv)
+    detector = Detector.from_file(args.model, "eager", "cpu")
+    metrics = evaluate_detector(
+        detector, held_out_scenes(args.count), args.eval_dir, args.score_threshold, progress=False
+    )
+    video = video_protocol(detector, score_threshold=args.score_threshold, progress=False)
+    Path(args.eval_dir, "video.json").write_text(json.dumps(video, indent=2) + "\n")
+    metrics["video_bucket_detection_rate"] = video["overall"]["detection_rate"]
+    metrics["video_sampled_frames"] = video["overall"]["frames"]
+    model_file = Path(args.model).resolve()
+    try:
+        model_file = model_file.relative_to(Path.cwd())
+    except ValueError:
+        pass
+    for path in write_model_card(args.run_dir, metrics, args.out, str(model_file), args.machine):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

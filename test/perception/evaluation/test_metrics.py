@@ -15,6 +15,7 @@ from dragline_perception.evaluation import (
     box_area,
     confusion_matrix,
     detection_rate_by_phase,
+    detection_rate_by_size,
     pairwise_ioa,
     pairwise_iou,
     ranked_precision_recall,
@@ -278,6 +279,28 @@ def test_confusion_difficult_and_empty():
     empty = confusion_matrix([gt([], [])], [det()])
     assert empty.num_objects == 0 and np.isnan(empty.detection_rate)
     assert np.isnan(empty.mean_class_accuracy) and np.isnan(empty.mean_precision)
+
+
+def test_detection_rate_by_size_uses_coco_bins_by_hand():
+    """sqrt(area): 10 px (small), 40 and 50 px (medium), 100 px (large); the 50 px one is
+    missed, the difficult small one is left out, a wrong-class hit still counts as detected."""
+    truths = [
+        gt(
+            [[0, 0, 10, 10], [20, 0, 60, 40], [0, 0, 100, 100], [100, 0, 150, 50], [0, 0, 5, 5]],
+            [DOZER, DOZER, GRADER, DOZER, DOZER],
+            difficult=[False, False, False, False, True],
+            width=300,
+            height=300,
+        )
+    ]
+    found = [det([[0, 0, 10, 10], [20, 0, 60, 40], [0, 0, 100, 100]], [0.9, 0.6, 0.4],
+                 [DOZER, GRADER, GRADER])]  # fmt: skip
+    by_size = detection_rate_by_size(truths, found, score_threshold=0.3)
+    assert by_size["small"] == {"objects": 1, "detected": 1, "rate": 1.0}
+    assert by_size["medium"] == {"objects": 2, "detected": 1, "rate": 0.5}
+    assert by_size["large"] == {"objects": 1, "detected": 1, "rate": 1.0}
+    strict = detection_rate_by_size(truths, found, score_threshold=0.5)  # drops the 0.4 one
+    assert strict["large"]["detected"] == 0
 
 
 # --- video protocol (4.6.2) -------------------------------------------------------------------
