@@ -188,8 +188,10 @@ def train_calibration_model(
     matrix = dataset_features(dataset)
     groups = duplicate_groups(matrix.values)
     train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
-    fixed = {
-        t: float(dataset.column(t)[0]) for t in TARGETS if np.ptp(dataset.column(t)[train]) == 0
+    fixed = {  # constant over the training rows: nothing to learn
+        t: float(dataset.column(t)[train][0])
+        for t in TARGETS
+        if np.ptp(dataset.column(t)[train]) == 0
     }
     targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS if t not in fixed}
     fits = {
