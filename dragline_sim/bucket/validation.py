@@ -266,7 +266,7 @@ def write_report(report_dir: Path, base: BucketScenario, summaries: list[dict], 
         "",
         "## Model",
         "",
-        f"Esco Mark IV (Table 3.5), Rangal parameters: E* = {f.effective_modulus_pa:.3g} Pa x "
+        f"Bucket {_bucket_line(base)}; Rangal parameters: E* = {f.effective_modulus_pa:.3g} Pa x "
         f"stiffness scale {f.stiffness_scale}, mu = {f.friction}, k* = {f.stiffness_ratio}, "
         f"damping ratios {f.normal_damping_ratio}/{f.shear_damping_ratio}, soil-metal friction "
         f"{f.bucket_friction}, porosity {f.porosity}; sizes {f.size} x radius scale "
@@ -274,6 +274,17 @@ def write_report(report_dir: Path, base: BucketScenario, summaries: list[dict], 
         "",
     ]
     (report_dir / "report.md").write_text("\n".join(lines))
+
+
+def _bucket_line(base: BucketScenario) -> str:
+    """The bucket as run: its name, main dimensions and rated capacity."""
+    from dragline_sim.bucket.shapes import bucket_shape
+
+    shape = bucket_shape(base)
+    return (
+        f"{shape.name} ({shape.width_m:g} x {shape.height_m:g} x {shape.length_m:g} m, rated "
+        f"capacity {shape.rated_capacity_m3:g} m^3)"
+    )
 
 
 def _plot_filling_curves(path: Path, summaries: list[dict]) -> None:
