@@ -18,7 +18,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from dragline_sim.errors import DraglineSimError
+from dragline_sim.errors import ConfigError, DraglineSimError
 
 
 def _search_options(parser: argparse.ArgumentParser) -> None:
@@ -107,9 +107,21 @@ def _parser() -> argparse.ArgumentParser:
         "--refinements", type=int, default=3, help="triaxial points after the ML one (3)"
     )
     formation.add_argument("--particles", type=int, default=1000, help="spheres per specimen")
+    formation.add_argument(
+        "--setting",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a TriaxialSettings override, repeatable (e.g. max_axial_strain=0.05)",
+    )
     formation.add_argument("--threads", type=int, default=None, help="Numba threads")
     formation.add_argument(
         "--out", default="runs/calibration/round_trip", help="folder for round_trip.json/.md"
+    )
+    formation.add_argument(
+        "--figures",
+        help="a report's figures.json to add rangal_error_pct_before/_after to (e.g. "
+        "docs/reports/calibration/figures.json, written by `train`)",
     )
     return parser
 
@@ -230,10 +242,19 @@ def _formation(args) -> int:
         errors = ", ".join(f"{k} {v:+.2f} %" for k, v in step.errors_pct.items())
         print(f"step {index}: {dict(step.parameters)} -> {errors}", flush=True)
 
+    settings = {"particle_count": args.particles}
+    for item in args.setting:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--setting takes NAME=VALUE, got {item!r}")
+        try:
+            settings[name.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            settings[name.strip()] = value
     steps = round_trip(
         target,
         model.predict,
-        triaxial_properties(particle_count=args.particles),
+        triaxial_properties(**settings),
         refinements=args.refinements,
         progress=report,
     )
@@ -244,10 +265,18 @@ def _formation(args) -> int:
         "target": target,
         "steps": [s.as_dict() for s in steps],
         "best_step": steps.index(best_step(steps)),
-        "particles": args.particles,
+        "triaxial_settings": settings,
     }
     (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")
     (out / "round_trip.md").write_text(round_trip_markdown(target, steps))
+    if args.figures:
+        figures_path = Path(args.figures)
+        figures = json.loads(figures_path.read_text()) if figures_path.exists() else {}
+        figures["rangal_error_pct_before"] = dict(steps[0].errors_pct)
+        figures["rangal_error_pct_after"] = dict(best_step(steps).errors_pct)
+        figures["rangal_round_trip"] = record
+        figures_path.parent.mkdir(parents=True, exist_ok=True)
+        figures_path.write_text(json.dumps(figures, indent=2) + "\n")
     print((out / "round_trip.md").read_text())
     return 0
 

@@ -95,19 +95,17 @@ def test_cli_round_trip_runs_the_real_triaxial_lab(small_training, tmp_path, cap
 
     save_calibration_model(small_training.model, tmp_path / "model")
     out = tmp_path / "trip"
+    figures = tmp_path / "report" / "figures.json"
     code = main(
-        [
-            "formation",
-            str(tmp_path / "model"),
-            "--refinements",
-            "0",
-            "--particles",
-            "300",
-            "--out",
-            str(out),
-        ]  # fmt: skip
-    )
+        ["formation", str(tmp_path / "model"), "--refinements", "0", "--particles", "300",
+         "--setting", "inertial_number=5e-4", "--setting", "max_axial_strain=0.05",
+         "--out", str(out), "--figures", str(figures)]
+    )  # fmt: skip
     assert code == 0
+    written = json.loads(figures.read_text())
+    assert set(written["rangal_error_pct_before"]) == set(roundtrip.TABLE_3_4)
+    assert written["rangal_error_pct_after"] == written["rangal_error_pct_before"]  # one step
+    assert main(["formation", str(tmp_path / "model"), "--setting", "oops"]) == 2
     record = json.loads((out / "round_trip.json").read_text())
     (step,) = record["steps"]
     assert set(step["errors_pct"]) == set(roundtrip.TABLE_3_4)
