@@ -247,7 +247,7 @@ def detection_rate_by_size(
             default.
 
     Returns:
-        ``{name: {"objects": n, "detected": d, "rate": d / n (nan if n = 0)}}``.
+        ``{name: {"objects": n, "detected": d, "rate": d / n (None if n = 0: strict JSON)}}``.
     """
     check_inputs(ground_truth, detections, len(class_names))
     check_iou_threshold(iou_threshold)
@@ -266,5 +266,5 @@ def detection_rate_by_size(
     for name, low, high in bins:
         inside = (side >= low) & (side < high)
         n, d = int(inside.sum()), int(hit[inside].sum())
-        out[name] = {"objects": n, "detected": d, "rate": float(ratio(d, n))}
+        out[name] = {"objects": n, "detected": d, "rate": plain(ratio(d, n))}
     return out

@@ -70,6 +70,7 @@ def evaluate_detector(
     """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``."""
     from tqdm import tqdm
 
+    from dragline_perception.evaluation._common import plain
     from dragline_perception.evaluation.metrics import (
         confusion_matrix,
         detection_rate_by_size,
@@ -110,9 +111,11 @@ def evaluate_detector(
             truth, detections, iou_threshold, score_threshold, class_names=names
         ),
         "detection_rate_by_score_threshold": {
-            f"{t:g}": confusion_matrix(
-                truth, detections, iou_threshold, t, count_difficult, class_names=names
-            ).detection_rate
+            f"{t:g}": plain(
+                confusion_matrix(
+                    truth, detections, iou_threshold, t, count_difficult, class_names=names
+                ).detection_rate
+            )
             for t in OPERATING_POINTS
         },
     }

@@ -37,7 +37,7 @@ def _misses(metrics: dict) -> list[str]:
     """Where the undetected objects are: by COCO size bin and against the score threshold."""
     if "detection_rate_by_size" not in metrics:
         return []
-    pct = lambda v: "-" if v != v else f"{100 * v:.1f} %"  # noqa: E731
+    pct = lambda v: "-" if v is None else f"{100 * v:.1f} %"  # noqa: E731
     lines = [
         "Where the misses are (same set; size is sqrt(box area) at 300 px):",
         "",
