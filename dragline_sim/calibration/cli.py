@@ -163,7 +163,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "generate":
             from dragline_sim.calibration import generate
             from dragline_sim.sweep import load_results, run_sweep
-            from dragline_sim.triaxial.experiment import run_triaxial_point
 
             if args.stage == 1:
                 box = generate.Box(generate.STAGE_ONE)
@@ -179,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             Path(args.results).parent.mkdir(parents=True, exist_ok=True)
             records = run_sweep(
-                run_triaxial_point, tasks, args.results, scheduler=args.scheduler,
+                generate.run_calibration_point, tasks, args.results, scheduler=args.scheduler,
                 workers=args.workers, threads_per_task=args.threads,
                 progress=not args.no_progress, description=f"stage {args.stage}",
             )  # fmt: skip

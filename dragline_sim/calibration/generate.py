@@ -49,6 +49,9 @@ EARTH_MATERIAL = {
     "friction_coefficient": (0.26, 3.7),
 }
 LATER_STAGE_MIN_STIFFNESS_RATIO = 0.1
+# points generated before results recorded their code version: commit 9e92aa8, whose DEM and
+# triaxial code is that of every later commit up to the one that added the record
+UNRECORDED_VERSION = "unrecorded (9e92aa8)"
 # lower bounds of the refined linear ranges (k*: the thesis's later stages went down to 0.1)
 LATER_STAGE_FLOORS = {"stiffness_ratio": LATER_STAGE_MIN_STIFFNESS_RATIO, "rolling_friction": 0.0}
 
@@ -90,6 +93,18 @@ def stage_tasks(stage: int, count: int, box: Box, seed: int = 0, **settings) -> 
         )
         for i, p in enumerate(points)
     ]
+
+
+def run_calibration_point(**params) -> dict:
+    """The sweep's task: :func:`run_triaxial_point` with the code version that ran it added to
+    its result (not to the task's parameters, so that a resumed sweep on newer code still
+    recognises its finished points)."""
+    from dragline_sim.calibration.calibrator import code_version
+    from dragline_sim.triaxial.experiment import run_triaxial_point
+
+    result = run_triaxial_point(**params)
+    result["code_version"] = code_version()
+    return result
 
 
 def is_earth_material(test: dict) -> bool:
@@ -151,9 +166,12 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
     wall = 0.0
     dropped = 0
     settings = None
+    versions: dict[str, int] = {}
     for record in records:
         result = record["result"]
         wall += float(result.get("wall_time_s", 0.0))
+        version = result.get("code_version", UNRECORDED_VERSION)
+        versions[version] = versions.get(version, 0) + 1
         settings = settings or result.get("settings")
         for test in result["tests"]:
             values = (
@@ -179,7 +197,8 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
         "tests_dropped": dropped,
         "core_seconds": wall,
         "settings": settings,
-        "code_version": _code_version(),
+        "points_by_code_version": versions,
+        "code_version": _code_version(),  # of the checkout that wrote the table
     }
     return dataset, provenance
 

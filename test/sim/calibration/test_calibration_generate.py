@@ -7,6 +7,7 @@ of every axis; and the sweep's own record of what ran.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -62,7 +63,6 @@ def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
     """Two CI-sized points (300 spheres, a soft corner of the cube) through the sweep, then the
     dataset command: one row per test, provenance beside it; a rerun runs nothing."""
     from dragline_sim.sweep import run_sweep
-    from dragline_sim.triaxial.experiment import run_triaxial_point
 
     box = generate.Box({"effective_modulus_pa": (5e8, 1e9, "log"), "friction": (0.4, 1.0, "log"),
                         "stiffness_ratio": (1.0, 1.5, "linear"),
@@ -71,15 +71,18 @@ def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
         1, 2, box, particle_count=300, inertial_number=5e-4, max_axial_strain=0.05
     )
     results = tmp_path / "triaxial.jsonl"
-    records = run_sweep(run_triaxial_point, tasks, results, workers=1, progress=False)
+    records = run_sweep(generate.run_calibration_point, tasks, results, workers=1, progress=False)
     assert all(r["result"] for r in records)
     out = tmp_path / "dataset.csv"
     assert calibrate_main(["dataset", "--results", str(results), "--out", str(out)]) == 0
     dataset = read_dataset_csv(out)
     provenance = (tmp_path / "dataset.json").read_text()
     assert '"points": 2' in provenance and "code_version" in provenance
+    from dragline_sim.calibration.calibrator import code_version
+
+    assert json.loads(provenance)["points_by_code_version"] == {code_version(): 2}
     assert 4 <= dataset.rows <= 6  # three pressures per point, a test may be dropped as unusable
     assert np.all((dataset.rolling_friction >= 0.2) & (dataset.rolling_friction <= 0.5))
     lines = results.read_text().count("\n")
-    run_sweep(run_triaxial_point, tasks, results, workers=1, progress=False)
+    run_sweep(generate.run_calibration_point, tasks, results, workers=1, progress=False)
     assert results.read_text().count("\n") == lines
