@@ -20,6 +20,9 @@ from pathlib import Path
 
 from dragline_sim.errors import ConfigError, DraglineSimError
 
+# the committed triaxial results: generation appends here, across sessions (issue 5's dataset)
+COMMITTED_RESULTS = Path(__file__).resolve().parent / "data" / "triaxial_results.jsonl"
+
 
 def _search_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -73,7 +76,10 @@ def _parser() -> argparse.ArgumentParser:
     generate.add_argument("--stage", type=int, default=1, help="1: wide cube; 2+: refined")
     generate.add_argument("--points", type=int, default=170, help="parameter points (3 tests each)")
     generate.add_argument(
-        "--results", default="runs/calibration/triaxial.jsonl", help="JSON Lines, appended"
+        "--results",
+        default=str(COMMITTED_RESULTS),
+        help="JSON Lines, appended (default: the committed dataset's, "
+        "dragline_sim/calibration/data/triaxial_results.jsonl)",
     )
     generate.add_argument("--workers", type=int, default=1, help="local worker processes")
     generate.add_argument("--threads", type=int, default=1, help="Numba threads per point")
@@ -82,7 +88,9 @@ def _parser() -> argparse.ArgumentParser:
     generate.add_argument("--seed", type=int, default=0)
     generate.add_argument("--no-progress", action="store_true")
     table = sub.add_parser("dataset", help="the training CSV (one row per test) from results")
-    table.add_argument("--results", default="runs/calibration/triaxial.jsonl")
+    table.add_argument(
+        "--results", default=str(COMMITTED_RESULTS), help="JSON Lines of the sweep (committed)"
+    )
     table.add_argument("--out", default="runs/calibration/dataset.csv")
     predict = sub.add_parser("predict", help="micro-parameters for measured properties (SI)")
     predict.add_argument("model", help="model folder written by `train`")

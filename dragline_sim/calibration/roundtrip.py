@@ -142,17 +142,44 @@ def round_trip(
     if refinements < 0:
         raise CalibrationDataError(f"refinements must be >= 0, got {refinements}")
     query = {p: float(target[p]) for p in PROPERTIES}
+    parameters = _valid_prediction(predict, query)
+    if parameters is None:
+        raise CalibrationDataError(f"the model predicts invalid micro-parameters for {query}")
     steps: list[RoundTripStep] = []
     for index in range(refinements + 1):
-        parameters = {k: float(v) for k, v in predict(query).items()}
         simulated = {p: float(v) for p, v in simulate(parameters).items()}
         step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
         steps.append(step)
         if progress is not None:
             progress(index, step)
-        if index < refinements:
-            query = corrected_query(query, target, simulated)
+        if index == refinements:
+            break
+        corrected = corrected_query(query, target, simulated)
+        for _ in range(MAX_HALVINGS + 1):  # a step the model cannot answer is halved
+            parameters = _valid_prediction(predict, corrected)
+            if parameters is not None:
+                break
+            corrected = {p: 0.5 * (query[p] + corrected[p]) for p in PROPERTIES}
+        if parameters is None:
+            break  # no valid prediction near the corrected query: stop refining
+        query = corrected
     return steps
+
+
+MAX_HALVINGS = 4
+
+
+def _valid_prediction(predict, query) -> dict[str, float] | None:
+    """The model's parameters for ``query``, or None if any is not physical (a tree model
+    asked far outside its data can return a negative modulus)."""
+    parameters = {k: float(v) for k, v in predict(query).items()}
+    valid = all(np.isfinite(v) for v in parameters.values()) and (
+        parameters["effective_modulus"] > 0
+        and parameters.get("friction", 0.0) >= 0
+        and parameters.get("stiffness_ratio", 1.0) > 0
+        and parameters.get("rolling_friction", 0.0) >= 0
+    )
+    return parameters if valid else None
 
 
 def best_step(steps: list[RoundTripStep]) -> RoundTripStep:

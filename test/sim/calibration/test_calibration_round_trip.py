@@ -80,6 +80,23 @@ def test_an_exact_model_needs_no_refinement() -> None:
     assert len(steps) == 1 and steps[0].worst_error_pct < 1e-9
 
 
+def test_a_correction_the_model_cannot_answer_is_halved() -> None:
+    """A model that returns a negative modulus for Poisson's ratios above 0.4 (as a tree model
+    can outside its data): the corrected query is pulled back until the prediction is valid."""
+
+    def bounded(properties):
+        out = _biased_model(properties)
+        if properties["poisson_ratio"] > 0.4:
+            out["effective_modulus"] = -1.0e9
+        return out
+
+    steps = roundtrip.round_trip({**RANGAL, "poisson_ratio": 0.39}, bounded, _simulator, 3)
+    assert len(steps) == 4
+    assert all(s.parameters["effective_modulus"] > 0 for s in steps)
+    assert all(s.query["poisson_ratio"] <= 0.4 for s in steps)
+    assert steps[-1].worst_error_pct < steps[0].worst_error_pct
+
+
 def test_bad_targets_are_refused() -> None:
     with pytest.raises(CalibrationDataError, match="lack"):
         roundtrip.round_trip({"youngs_modulus": 1e8}, _biased_model, _simulator)
