@@ -6,13 +6,16 @@ import json
 
 import numpy as np
 import pytest
+from conftest import SMALL_SEARCH, _logistic, synthetic_columns
 
 from dragline_sim.calibration import (
     FEATURE_NAMES,
     CalibrationDataError,
     CalibrationModelFileError,
+    dataset_from_columns,
     load_calibration_model,
     save_calibration_model,
+    train_calibration_model,
 )
 from dragline_sim.calibration.calibrator import MODEL_FILE, code_version
 
@@ -85,10 +88,6 @@ def test_save_load_round_trip_gives_identical_predictions(
 def test_a_varying_rolling_friction_is_learnt_as_a_fourth_target(synthetic_dataset):
     """mu_r (beyond the thesis) gets its own regressor when the tests varied it; here it is a
     steep function of mu_f that the fitted model follows on held-out rows."""
-    from conftest import SMALL_SEARCH, _logistic, synthetic_columns
-
-    from dragline_sim.calibration import dataset_from_columns, train_calibration_model
-
     columns = synthetic_columns(300)
     columns["rolling_friction"] = 1.5 * _logistic((columns["friction_coefficient"] - 0.4) / 0.01)
     training = train_calibration_model(dataset_from_columns(columns), SMALL_SEARCH, code="test")
