@@ -51,3 +51,12 @@ def synthetic_dataset():
 @pytest.fixture(scope="session")
 def small_training(synthetic_dataset):
     return train_calibration_model(synthetic_dataset, SMALL_SEARCH, code="test")
+
+
+@pytest.fixture(scope="session")
+def rolling_training():
+    """A training on synthetic columns where mu_r varies: a steep function of mu_f."""
+    columns = synthetic_columns(300)
+    columns["rolling_friction"] = 1.5 * _logistic((columns["friction_coefficient"] - 0.4) / 0.01)
+    dataset = dataset_from_columns(columns, source="synthetic with mu_r (test conftest)")
+    return train_calibration_model(dataset, SMALL_SEARCH, code="test"), columns

@@ -6,16 +6,13 @@ import json
 
 import numpy as np
 import pytest
-from conftest import SMALL_SEARCH, _logistic, synthetic_columns
 
 from dragline_sim.calibration import (
     FEATURE_NAMES,
     CalibrationDataError,
     CalibrationModelFileError,
-    dataset_from_columns,
     load_calibration_model,
     save_calibration_model,
-    train_calibration_model,
 )
 from dragline_sim.calibration.calibrator import MODEL_FILE, code_version
 
@@ -85,18 +82,15 @@ def test_save_load_round_trip_gives_identical_predictions(
     assert loaded.fixed == model.fixed
 
 
-def test_a_varying_rolling_friction_is_learnt_as_a_fourth_target(synthetic_dataset):
+def test_a_varying_rolling_friction_is_learnt_as_a_fourth_target(rolling_training):
     """mu_r (beyond the thesis) gets its own regressor when the tests varied it; here it is a
     steep function of mu_f that the fitted model follows on held-out rows."""
-    columns = synthetic_columns(300)
-    columns["rolling_friction"] = 1.5 * _logistic((columns["friction_coefficient"] - 0.4) / 0.01)
-    training = train_calibration_model(dataset_from_columns(columns), SMALL_SEARCH, code="test")
+    training, columns = rolling_training
     assert "rolling_friction" in training.model.xgboost and not training.model.fixed
     test = training.test_index
-    predicted = training.model.predict({p: columns[p][test] for p in PROPERTIES})[
-        "rolling_friction"
-    ]
-    assert np.sqrt(np.mean((predicted - columns["rolling_friction"][test]) ** 2)) < 0.15
+    predicted = training.model.predict({p: columns[p][test] for p in PROPERTIES})
+    error = predicted["rolling_friction"] - columns["rolling_friction"][test]
+    assert np.sqrt(np.mean(error**2)) < 0.15
 
 
 def test_load_refuses_missing_or_foreign_folders(small_training, tmp_path):
