@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -138,23 +137,11 @@ def refined_box(records: Sequence[dict]) -> Box:
     return Box(ranges)
 
 
-def _code_version() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "describe", "--always", "--dirty"],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=Path(__file__).resolve().parent,
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, dict]:
     """One row per finished test of the results file, and its provenance (points, tests,
     core-seconds, the settings and the code version)."""
+    from dragline_sim.calibration.calibrator import code_version
+
     records = load_results(results_path)
     columns = {
         name: []
@@ -198,7 +185,7 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
         "core_seconds": wall,
         "settings": settings,
         "points_by_code_version": versions,
-        "code_version": _code_version(),  # of the checkout that wrote the table
+        "code_version": code_version(),  # of the checkout that wrote the table
     }
     return dataset, provenance
 
