@@ -3,11 +3,13 @@ from a formation's measured properties).
 
     dragline calibrate appendix-b            # the thesis's Appendix B, cross-validated
     dragline calibrate train DATASET.csv     # train and save a model from triaxial results
+                                             # (--appendix-b: the Appendix B re-fit beside it)
     dragline calibrate generate --stage 1 --points 170   # virtual triaxial tests (resumable)
     dragline calibrate dataset                           # their training CSV
     dragline calibrate predict MODEL --youngs-modulus 2.8e8 --resilient-modulus 2.35e8 \\
         --poisson-ratio 0.36 --friction-coefficient 0.87
-    dragline calibrate formation MODEL --refinements 3   # Rangal round trip (Table 3.4)
+    dragline calibrate formation MODEL --refinements 3   # Rangal round trip (Table 3.4),
+                                                         # refined by secant steps
 """
 
 from __future__ import annotations
@@ -69,6 +71,11 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("dataset", help="CSV of triaxial results (see calibration/dataset.py)")
     train.add_argument("--model", default="runs/calibration/model", help="model folder")
     train.add_argument("--report", default="docs/reports/calibration", help="report folder")
+    train.add_argument(
+        "--appendix-b",
+        action="store_true",
+        help="also re-fit Appendix B (one 80/20 split) into the same report (~5 min more)",
+    )
     _search_options(train)
     generate = sub.add_parser(
         "generate", help="run (or resume) a stage of virtual triaxial tests (thesis 3.2.3)"
@@ -113,6 +120,19 @@ def _parser() -> argparse.ArgumentParser:
         )
     formation.add_argument(
         "--refinements", type=int, default=3, help="triaxial points after the ML one (3)"
+    )
+    formation.add_argument(
+        "--refine",
+        choices=("secant", "model"),
+        default="secant",
+        help="secant: Broyden steps in the simulator from the dataset's nearest points "
+        "(default); model: ask the model for corrected properties",
+    )
+    formation.add_argument(
+        "--results",
+        default=str(COMMITTED_RESULTS),
+        help="triaxial results whose points start the secant's Jacobian (default: the "
+        "committed dataset's)",
     )
     formation.add_argument("--particles", type=int, default=1000, help="spheres per specimen")
     formation.add_argument(
@@ -165,7 +185,19 @@ def main(argv: list[str] | None = None) -> int:
 
             training = train_calibration_model(read_dataset_csv(args.dataset), _settings(args))
             save_calibration_model(training.model, args.model)
-            paths = write_calibration_report(args.report, training=training)
+            appendix = {}
+            if args.appendix_b:
+                from dragline_sim.calibration.appendix_b import (
+                    evaluate_appendix_b,
+                    read_appendix_b_csv,
+                )
+
+                table = read_appendix_b_csv()
+                appendix = {
+                    "appendix": evaluate_appendix_b(table, _settings(args)),
+                    "appendix_table": table,
+                }
+            paths = write_calibration_report(args.report, training=training, **appendix)
             print(paths["markdown"].read_text())
             return 0
         if args.command == "generate":
@@ -258,12 +290,20 @@ def _formation(args) -> int:
             settings[name.strip()] = json.loads(value)
         except json.JSONDecodeError:
             settings[name.strip()] = value
+    samples = None
+    if args.refine == "secant" and args.refinements:
+        from dragline_sim.calibration.generate import point_samples
+        from dragline_sim.sweep import load_results
+
+        samples = point_samples(load_results(args.results))
     steps = round_trip(
         target,
         model.predict,
         triaxial_properties(**settings),
         refinements=args.refinements,
         progress=report,
+        method=args.refine,
+        samples=samples,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -272,6 +312,8 @@ def _formation(args) -> int:
         "target": target,
         "steps": [s.as_dict() for s in steps],
         "best_step": steps.index(best_step(steps)),
+        "refine": args.refine,
+        "results": args.results if samples is not None else None,
         "triaxial_settings": settings,
     }
     (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")

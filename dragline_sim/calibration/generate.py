@@ -190,6 +190,33 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
     return dataset, provenance
 
 
+def point_samples(records: Sequence[dict]) -> list[tuple[dict, dict]]:
+    """(micro-parameters, properties averaged over the pressures) of each finished point, in
+    the round trip's names: the samples of the secant refinement's first Jacobian."""
+    samples = []
+    for record in records:
+        result = record.get("result")
+        if not result:
+            continue
+        mean = result["mean"]
+        parameters = {
+            "effective_modulus": result["effective_modulus_pa"],
+            "friction": result["friction"],
+            "stiffness_ratio": result["stiffness_ratio"],
+            "rolling_friction": float(result.get("settings", {}).get("rolling_friction", 0.0)),
+        }
+        properties = {
+            "youngs_modulus": mean["youngs_modulus_pa"],
+            "resilient_modulus": mean["resilient_modulus_pa"],
+            "poisson_ratio": mean["poisson_ratio"],
+            "friction_coefficient": mean["friction_coefficient"],
+        }
+        values = [*parameters.values(), *properties.values()]
+        if all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+            samples.append((parameters, properties))
+    return samples
+
+
 def write_provenance(path: str | Path, provenance: dict) -> Path:
     path = Path(path)
     path.write_text(json.dumps(provenance, indent=2) + "\n")

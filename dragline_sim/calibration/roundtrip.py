@@ -5,12 +5,19 @@ micro-parameters; a virtual triaxial test with them gives the properties back, s
 Table 3.4 scores them: ``% error = (measured - simulated) / measured * 100`` for E_ym, E_sm
 (eq. 3.27 as the thesis evaluates it), Poisson's ratio and mu_f.
 
-Beyond the thesis, the gap is then closed in the simulator itself: each refinement asks the
-model for the parameters of *corrected* properties, the target scaled by target / simulated
-for the moduli and mu_f and shifted by target - simulated for Poisson's ratio, so that a model
-that is biased but monotone still walks the simulated properties onto the target. Every step
-is a full triaxial point (three pressures); the step with the smallest worst error is the
-answer.
+Beyond the thesis, the gap is then closed in the simulator itself, by one of two refinements:
+
+- ``"secant"`` (the default): Newton steps on the micro-parameters from the best point so far,
+  with a Jacobian first fitted to the dataset's triaxial points nearest the target and then
+  corrected by Broyden's update after each new point (:mod:`dragline_sim.calibration.secant`).
+  It does not ask the model again, so it is not bounded by the model's error.
+- ``"model"``: each refinement asks the model for the parameters of *corrected* properties,
+  the target scaled by target / simulated for the moduli and mu_f and shifted by target -
+  simulated for Poisson's ratio, so that a model that is biased but monotone still walks the
+  simulated properties onto the target.
+
+Every step is a full triaxial point (three pressures); the step with the smallest worst error
+is the answer.
 
 The core, :func:`round_trip`, takes the model's ``predict`` and the simulator as plain
 callables; :func:`triaxial_properties` is the simulator the CLI passes (``dragline calibrate
@@ -19,13 +26,14 @@ formation``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from dragline_sim.calibration import secant
 from dragline_sim.calibration.errors import CalibrationDataError
 from dragline_sim.calibration.features import thesis_poisson_ratio, thesis_shear_modulus
 
@@ -126,8 +134,12 @@ def round_trip(
     simulate: Callable[[Mapping[str, float]], Mapping[str, float]],
     refinements: int = 3,
     progress: Callable[[int, RoundTripStep], None] | None = None,
+    *,
+    method: Literal["secant", "model"] = "secant",
+    samples: Sequence[tuple[Mapping[str, float], Mapping[str, float]]] | None = None,
+    trust_radius: float = secant.DEFAULT_TRUST_RADIUS,
 ) -> list[RoundTripStep]:
-    """The model's prediction and ``refinements`` corrected ones, each run in the simulator.
+    """The model's prediction and ``refinements`` refined ones, each run in the simulator.
 
     Args:
         target: measured properties (keys :data:`PROPERTIES`, SI, positive nu).
@@ -135,12 +147,22 @@ def round_trip(
         simulate: micro-parameters -> properties (keys :data:`PROPERTIES`).
         refinements: triaxial points after the first (0: the ML prediction alone).
         progress: called with (step index, step) after each step.
+        method: ``"secant"`` or ``"model"`` (module docstring).
+        samples: (micro-parameters, properties) of finished triaxial points, for the secant's
+            first Jacobian (:func:`dragline_sim.calibration.generate.point_samples`).
+        trust_radius: the secant's longest step, in unit coordinates.
     """
     missing = [p for p in PROPERTIES if p not in target]
     if missing:
         raise CalibrationDataError(f"target properties lack {missing} (SI units)")
     if refinements < 0:
         raise CalibrationDataError(f"refinements must be >= 0, got {refinements}")
+    if method not in ("secant", "model"):
+        raise CalibrationDataError(f"method must be 'secant' or 'model', got {method!r}")
+    if method == "secant":
+        return _secant_round_trip(
+            target, predict, simulate, refinements, progress, samples or (), trust_radius
+        )
     query = {p: float(target[p]) for p in PROPERTIES}
     parameters = _valid_prediction(predict, query)
     if parameters is None:
@@ -167,6 +189,36 @@ def round_trip(
 
 
 MAX_HALVINGS = 4
+
+
+def _secant_round_trip(target, predict, simulate, refinements, progress, samples, radius):
+    query = {p: float(target[p]) for p in PROPERTIES}
+    parameters = _valid_prediction(predict, query)
+    if parameters is None:
+        raise CalibrationDataError(f"the model predicts invalid micro-parameters for {query}")
+    # fitted before any triaxial run, so that too few samples fail fast
+    jacobian = secant.local_jacobian(samples, target) if refinements else None
+    steps: list[RoundTripStep] = []
+    base = None
+    for index in range(refinements + 1):
+        simulated = {p: float(v) for p, v in simulate(parameters).items()}
+        step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
+        steps.append(step)
+        if progress is not None:
+            progress(index, step)
+        if base is not None:  # Broyden: the Jacobian now maps the step taken onto its change
+            jacobian = secant.broyden_update(
+                jacobian,
+                secant.to_unit(parameters) - secant.to_unit(base.parameters),
+                secant.residual(simulated, target) - secant.residual(base.simulated, target),
+            )
+        if index == refinements:
+            break
+        base = best_step(steps)
+        unit = secant.to_unit(base.parameters)
+        move = secant.secant_step(jacobian, secant.residual(base.simulated, target), radius)
+        parameters = secant.from_unit(unit + move)
+    return steps
 
 
 def _valid_prediction(predict, query) -> dict[str, float] | None:

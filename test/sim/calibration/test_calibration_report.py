@@ -71,3 +71,28 @@ def test_figures_without_results_hold_only_the_thesis_table():
     text = calibration_markdown(figures)
     assert text.startswith("# Calibration model")
     assert "dataset_rows" not in figures and "appendix_b" not in figures
+
+
+def test_cli_train_writes_one_report_with_the_appendix_b_refit(synthetic_dataset, tmp_path):
+    """`dragline calibrate train CSV --appendix-b`: the model is saved and loadable, and one
+    figures.json holds both the held-out scores and the Appendix B section the issue asks."""
+    from dragline_sim.calibration import load_calibration_model, write_dataset_csv
+    from dragline_sim.calibration.cli import main
+
+    csv = write_dataset_csv(synthetic_dataset, tmp_path / "dataset.csv")
+    code = main(
+        ["train", str(csv), "--model", str(tmp_path / "model"), "--report",
+         str(tmp_path / "report"), "--appendix-b", "--combinations", "2", "--cv-folds", "2"]
+    )  # fmt: skip
+    assert code == 0
+    figures = json.loads((tmp_path / "report" / "figures.json").read_text())
+    assert figures["dataset_rows"] == 300
+    for section in (figures, figures["appendix_b"]):
+        for model in ("xgboost", "polynomial"):
+            assert {"effective_modulus", "friction"} <= set(section[model])
+    model = load_calibration_model(tmp_path / "model")
+    properties = {
+        name: float(synthetic_dataset.column(name)[0])
+        for name in ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
+    }
+    assert {"effective_modulus", "friction"} <= set(model.predict(properties))

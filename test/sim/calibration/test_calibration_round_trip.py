@@ -56,8 +56,8 @@ def _biased_model(properties):
     }
 
 
-def test_refinement_closes_a_biased_models_gap_in_the_simulator() -> None:
-    steps = roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=4)
+def test_model_refinement_closes_a_biased_models_gap_in_the_simulator() -> None:
+    steps = roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=4, method="model")
     first, last = steps[0], steps[-1]
     assert first.errors_pct["youngs_modulus"] == pytest.approx(-40.0, abs=1e-6)
     assert first.worst_error_pct > 20.0
@@ -90,11 +90,60 @@ def test_a_correction_the_model_cannot_answer_is_halved() -> None:
             out["effective_modulus"] = -1.0e9
         return out
 
-    steps = roundtrip.round_trip({**RANGAL, "poisson_ratio": 0.39}, bounded, _simulator, 3)
+    steps = roundtrip.round_trip(
+        {**RANGAL, "poisson_ratio": 0.39}, bounded, _simulator, 3, method="model"
+    )
     assert len(steps) == 4
     assert all(s.parameters["effective_modulus"] > 0 for s in steps)
     assert all(s.query["poisson_ratio"] <= 0.4 for s in steps)
     assert steps[-1].worst_error_pct < steps[0].worst_error_pct
+
+
+def _dataset_samples(count: int = 60, seed: int = 3):
+    """Triaxial 'points' of the closed-form simulator over the stage-one cube."""
+    from dragline_sim.calibration.generate import STAGE_ONE, Box
+
+    names = {"effective_modulus_pa": "effective_modulus"}
+    points = Box(STAGE_ONE).sample(count, seed=seed)
+    parameters = [{names.get(k, k): v for k, v in p.items()} for p in points]
+    return [(p, _simulator(p)) for p in parameters]
+
+
+def _curved_simulator(parameters):
+    """Closed-form, nonlinear and coupled: E_ym = E*/100 (1 + 0.1 k*), nu rising and
+    saturating in k* and falling with softness, mu_f saturating in mu_r and mu."""
+    e_star, k = parameters["effective_modulus"], parameters["stiffness_ratio"]
+    youngs = e_star / 100.0 * (1.0 + 0.1 * k)
+    return {
+        "youngs_modulus": youngs,
+        "resilient_modulus": 0.8 * youngs,
+        "poisson_ratio": 0.5 * k / (k + 3.0) + 0.03 * np.log10(e_star / 1e9),
+        "friction_coefficient": 0.35
+        + 0.6 * np.tanh(parameters["rolling_friction"])
+        + 0.05 * np.tanh(parameters["friction"]),
+    }
+
+
+def test_secant_refinement_meets_the_target_where_the_model_is_wrong() -> None:
+    """The secant asks the model once: from a prediction made for another simulator (worst
+    error near 100 %), on a nonlinear, coupled one, every property comes within 1 % (the
+    acceptance asks 5 %) in six triaxial points."""
+    samples = [(p, _curved_simulator(p)) for p, _ in _dataset_samples()]
+    steps = roundtrip.round_trip(
+        RANGAL, _biased_model, _curved_simulator, refinements=6, samples=samples
+    )
+    assert steps[0].worst_error_pct > 20.0
+    assert roundtrip.best_step(steps).worst_error_pct < 1.0
+    assert all(s.query == steps[0].query for s in steps)  # the model is asked once
+
+
+def test_secant_refinement_needs_dataset_points() -> None:
+    with pytest.raises(CalibrationDataError, match="at least 5"):
+        roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=2, samples=[])
+    steps = roundtrip.round_trip(RANGAL, _biased_model, _simulator, refinements=0)
+    assert len(steps) == 1  # the ML prediction alone needs none
+    with pytest.raises(CalibrationDataError, match="method"):
+        roundtrip.round_trip(RANGAL, _biased_model, _simulator, method="newton")
 
 
 def test_bad_targets_are_refused() -> None:
