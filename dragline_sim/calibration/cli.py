@@ -317,7 +317,7 @@ def _formation(args) -> int:
         "triaxial_settings": settings,
     }
     (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")
-    (out / "round_trip.md").write_text(round_trip_markdown(target, steps))
+    (out / "round_trip.md").write_text(round_trip_markdown(target, steps, args.refine))
     if args.figures:
         figures_path = Path(args.figures)
         figures = json.loads(figures_path.read_text()) if figures_path.exists() else {}

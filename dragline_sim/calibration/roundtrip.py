@@ -275,8 +275,10 @@ _LABELS = {
 }
 
 
-def round_trip_markdown(target: Mapping[str, float], steps: list[RoundTripStep]) -> str:
-    """Table 3.4 beside each step of the round trip."""
+def round_trip_markdown(
+    target: Mapping[str, float], steps: list[RoundTripStep], method: str | None = None
+) -> str:
+    """Table 3.4 beside each step of the round trip (``method``: the refinement used)."""
     measured = with_shear_modulus(target)
     head = ["| property | measured | thesis (Table 3.4) | thesis % error |"]
     rule = ["|---|---|---|---|"]
@@ -287,8 +289,9 @@ def round_trip_markdown(target: Mapping[str, float], steps: list[RoundTripStep])
         "# Formation round trip (thesis 3.2.5, Table 3.4)",
         "",
         "Step 0 is the calibration model's prediction alone; later steps refine it in the "
-        "simulator (dragline_sim/calibration/roundtrip.py). % error = (measured - simulated) / "
-        "measured * 100, as Table 3.4 prints it.",
+        "simulator (dragline_sim/calibration/roundtrip.py"
+        + (f", refinement: {method}" if method else "")
+        + "). % error = (measured - simulated) / measured * 100, as Table 3.4 prints it.",
         "",
         "".join(head),
         "".join(rule),
