@@ -39,6 +39,51 @@ THESIS_FIGURES = {
 #: score thresholds at which the detection rate is also reported (a safety system may trade
 #: precision for it; the thesis's threshold is a 99 % detection rate)
 OPERATING_POINTS = (0.05, 0.1, 0.2, 0.3, 0.5)
+#: the thesis's safety threshold on the detection rate (Table 4.5)
+SAFETY_DETECTION_RATE = 0.99
+#: score thresholds searched for the safety operating point, 0.01 apart
+SAFETY_THRESHOLD_GRID = tuple(round(0.01 * k, 2) for k in range(1, 51))
+
+
+def operating_point(
+    truth, detections, score_threshold: float, iou_threshold: float = 0.5,
+    count_difficult: bool = False, class_names=None,
+) -> dict:
+    """Detection rate, mean class accuracy, mean precision and mean recall at one threshold."""
+    from dragline_perception.evaluation._common import plain
+    from dragline_perception.evaluation.metrics import confusion_matrix
+
+    extra = {} if class_names is None else {"class_names": class_names}
+    result = confusion_matrix(
+        truth, detections, iou_threshold, score_threshold, count_difficult, **extra
+    )
+    return {
+        "score_threshold": score_threshold,
+        "detection_rate": plain(result.detection_rate),
+        "mean_class_accuracy": plain(result.mean_class_accuracy),
+        "precision": plain(result.mean_precision),
+        "recall": plain(result.mean_recall),
+    }  # fmt: skip
+
+
+def safety_threshold(
+    truth, detections, target: float = SAFETY_DETECTION_RATE, iou_threshold: float = 0.5,
+    count_difficult: bool = False, class_names=None, grid=SAFETY_THRESHOLD_GRID,
+) -> float | None:
+    """The highest score threshold of ``grid`` whose detection rate on these samples is at
+    least ``target`` (None if even the lowest misses it). The detection rate can only fall as
+    the threshold rises (a detection dropped frees no object), so this is the operating point
+    with the most precision that still meets the target. Choose it on scenes other than the
+    test set's."""
+    best = None
+    for threshold in sorted(grid):
+        point = operating_point(
+            truth, detections, threshold, iou_threshold, count_difficult, class_names
+        )
+        if point["detection_rate"] < target:
+            break
+        best = threshold
+    return best
 
 
 def held_out_scenes(
@@ -57,6 +102,19 @@ def voc_folder_samples(folder: str | Path) -> list[tuple[np.ndarray, ImageAnnota
     return [(read_rgb(path), a) for a, path in voc_folder_items(Path(folder))]
 
 
+def detect_all(detector, samples, batch_size: int = 8, progress: bool = True) -> list:
+    """The detector's detections of every sample's image, in batches."""
+    from tqdm import tqdm
+
+    detections = []
+    for first in tqdm(
+        range(0, len(samples), batch_size), desc="evaluate", unit="batch", disable=not progress
+    ):
+        images = [image for image, _ in samples[first : first + batch_size]]
+        detections.extend(detector.detect(images))
+    return detections
+
+
 def evaluate_detector(
     detector,
     samples: Sequence[tuple[np.ndarray, ImageAnnotation]],
@@ -66,10 +124,13 @@ def evaluate_detector(
     count_difficult: bool = False,
     batch_size: int = 8,
     progress: bool = True,
+    extra_thresholds: Sequence[float] = (),
 ) -> dict:
-    """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``."""
-    from tqdm import tqdm
+    """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``.
 
+    ``operating_points`` holds the figures at :data:`OPERATING_POINTS` and at each of
+    ``extra_thresholds`` (e.g. a safety threshold chosen on other scenes).
+    """
     from dragline_perception.evaluation._common import plain
     from dragline_perception.evaluation.metrics import (
         confusion_matrix,
@@ -79,13 +140,8 @@ def evaluate_detector(
     from dragline_perception.evaluation.report import plot_class_metrics, plot_confusion_matrix
 
     truth = [annotation for _, annotation in samples]
-    detections = []
     started = time.perf_counter()
-    for first in tqdm(
-        range(0, len(samples), batch_size), desc="evaluate", unit="batch", disable=not progress
-    ):
-        images = [image for image, _ in samples[first : first + batch_size]]
-        detections.extend(detector.detect(images))
+    detections = detect_all(detector, samples, batch_size, progress)
     seconds = time.perf_counter() - started
     names = tuple(detector.class_names)
     mean_ap = voc_map(truth, detections, iou_threshold, class_names=names)
@@ -118,6 +174,10 @@ def evaluate_detector(
             )
             for t in OPERATING_POINTS
         },
+        "operating_points": [
+            operating_point(truth, detections, t, iou_threshold, count_difficult, names)
+            for t in sorted({*OPERATING_POINTS, *extra_thresholds})
+        ],
     }
     if out_dir is not None:
         out = Path(out_dir)

@@ -13,9 +13,17 @@ import json
 import tomllib
 from pathlib import Path
 
-from dragline_perception.training.evaluate import THESIS_FIGURES
+from dragline_perception.training.evaluate import (
+    SAFETY_DETECTION_RATE,
+    SAFETY_THRESHOLD_GRID,
+    THESIS_FIGURES,
+)
 
-__all__ = ["write_model_card"]
+__all__ = ["VALIDATION_SEED", "write_model_card"]
+
+#: seed of the validation scenes the safety operating point is chosen on (the test set is
+#: seed 0 of the same held-out stream; training draws from another stream)
+VALIDATION_SEED = 1
 
 
 def _training_summary(run_dir: Path) -> dict:
@@ -47,15 +55,61 @@ def _misses(metrics: dict) -> list[str]:
     bounds = {"small": "< 32 px", "medium": "32-96 px", "large": ">= 96 px"}
     for name, row in metrics["detection_rate_by_size"].items():
         lines.append(f"| {name} ({bounds.get(name, '')}) | {row['objects']} | {pct(row['rate'])} |")
-    points = metrics.get("detection_rate_by_score_threshold", {})
+    points = metrics.get("operating_points", [])
     if points:
         lines += [
             "",
-            "Detection rate at lower score thresholds (precision falls as it rises): "
-            + ", ".join(f"{pct(rate)} at {t}" for t, rate in points.items())
-            + ".",
+            "The same set at other score thresholds (the detection rate rises as the threshold "
+            "falls, precision falls):",
+            "",
+            "| score threshold | detection rate | mean class accuracy | mean precision | "
+            "mean recall |",
+            "|---|---|---|---|---|",
         ]
+        for row in points:
+            lines.append(
+                f"| {row['score_threshold']:g} | {pct(row['detection_rate'])} | "
+                f"{pct(row['mean_class_accuracy'])} | {pct(row['precision'])} | "
+                f"{pct(row['recall'])} |"
+            )
     return [*lines, ""]
+
+
+def _safety(metrics: dict) -> list[str]:
+    """The thesis's 99 % safety threshold, at 0.5 and at the operating point chosen for it
+    (two decimals: 98.96 % must not read as 99.0 %)."""
+    pct = lambda v: f"{100 * v:.2f} %"  # noqa: E731
+    met = lambda v: "met" if v >= SAFETY_DETECTION_RATE else "not met"  # noqa: E731
+    lines = [
+        f"The thesis's safety threshold is a detection rate of at least "
+        f"{100 * SAFETY_DETECTION_RATE:.0f} % (Table 4.5): {met(metrics['detection_rate'])} "
+        f"at score threshold {metrics['score_threshold']:g} ({pct(metrics['detection_rate'])}).",
+    ]
+    safety = metrics.get("safety_operating_point")
+    if safety is None:
+        return [*lines, ""]
+    if safety["score_threshold"] is None:
+        return [
+            *lines,
+            f"No score threshold down to {min(SAFETY_THRESHOLD_GRID)} reaches it on the "
+            f"{safety['validation_images']} validation scenes.",
+            "",
+        ]
+    test = safety["test"]
+    return [
+        *lines,
+        "",
+        f"**Safety operating point: score threshold {safety['score_threshold']:g}**, the "
+        f"highest (in steps of 0.01) whose detection rate reaches "
+        f"{100 * SAFETY_DETECTION_RATE:.0f} % on {safety['validation_images']} validation "
+        f"scenes ({safety['validation_scenes']}; {pct(safety['validation_detection_rate'])} "
+        "there), not on the test set. On the test set it gives a detection rate of "
+        f"{pct(test['detection_rate'])} ({met(test['detection_rate'])}), mean class accuracy "
+        f"{pct(test['mean_class_accuracy'])}, mean precision {pct(test['precision'])} and "
+        f"mean recall {pct(test['recall'])}. Run the node with `score_threshold` "
+        f"{safety['score_threshold']:g} where a missed object costs more than a false one.",
+        "",
+    ]
 
 
 def write_model_card(
@@ -131,10 +185,7 @@ def write_model_card(
         f"{pct(THESIS_FIGURES['mean_precision'])} |",
         f"| mean recall | {pct(metrics['recall'])} | {pct(THESIS_FIGURES['mean_recall'])} |",
         "",
-        f"The thesis's safety threshold is a detection rate of at least 99 % (Table 4.5): "
-        f"{'met' if metrics['detection_rate'] >= 0.99 else 'not met'} on this set "
-        f"({pct(metrics['detection_rate'])}). Training resumes from its checkpoint (below).",
-        "",
+        *_safety(metrics),
         *(
             [
                 f"Video protocol of 4.6.2 (0.2 fps, synthetic dragline cycles, bucket): "
@@ -171,8 +222,11 @@ def main(argv=None) -> int:
 
     from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
     from dragline_perception.training.evaluate import (
+        detect_all,
         evaluate_detector,
         held_out_scenes,
+        operating_point,
+        safety_threshold,
         video_protocol,
     )
 
@@ -193,9 +247,27 @@ def main(argv=None) -> int:
     )
     args = parser.parse_args(argv)
     detector = Detector.from_file(args.model, "eager", "cpu")
+    validation = held_out_scenes(args.count, seed=VALIDATION_SEED)
+    validation_truth = [annotation for _, annotation in validation]
+    validation_detections = detect_all(detector, validation, progress=False)
+    threshold = safety_threshold(validation_truth, validation_detections)
     metrics = evaluate_detector(
-        detector, held_out_scenes(args.count), args.eval_dir, args.score_threshold, progress=False
-    )
+        detector, held_out_scenes(args.count), args.eval_dir, args.score_threshold,
+        progress=False, extra_thresholds=() if threshold is None else (threshold,),
+    )  # fmt: skip
+    metrics["safety_operating_point"] = {
+        "score_threshold": threshold,
+        "validation_images": len(validation),
+        "validation_scenes": f"held-out stream, seed {VALIDATION_SEED}",
+        "validation_detection_rate": None
+        if threshold is None
+        else operating_point(validation_truth, validation_detections, threshold)[
+            "detection_rate"
+        ],
+        "test": None
+        if threshold is None
+        else next(p for p in metrics["operating_points"] if p["score_threshold"] == threshold),
+    }
     video = video_protocol(detector, score_threshold=args.score_threshold, progress=False)
     Path(args.eval_dir, "video.json").write_text(json.dumps(video, indent=2) + "\n")
     metrics["video_bucket_detection_rate"] = video["overall"]["detection_rate"]

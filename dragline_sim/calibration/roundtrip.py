@@ -216,7 +216,7 @@ def _secant_round_trip(target, predict, simulate, refinements, progress, samples
             break
         base = best_step(steps)
         unit = secant.to_unit(base.parameters)
-        move = secant.secant_step(jacobian, secant.residual(base.simulated, target), radius)
+        move = secant.bounded_step(jacobian, secant.residual(base.simulated, target), unit, radius)
         parameters = secant.from_unit(unit + move)
     return steps
 

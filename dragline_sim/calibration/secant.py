@@ -15,7 +15,9 @@ Residuals are three: ``ln(E_ym / E_ym*)``, ``(nu - nu*) / 0.1`` and ``ln(mu_f / 
 3.4's fourth property, E_sm, is a function of E_ym and nu (eq. 3.27), so it is met when they
 are. With four parameters for three residuals the step is the least-norm solution (the
 pseudo-inverse) in unit coordinates (each parameter mapped onto [0, 1] over :data:`BOUNDS`, on a
-log scale for E* and mu), shortened to a trust radius and kept inside the bounds.
+log scale for E* and mu), shortened to a trust radius and kept inside the bounds; a parameter
+already at a bound that the step would push past is held there and the step is solved on the
+others (:func:`bounded_step`).
 
 Everything here is a small pure function on arrays; :func:`roundtrip.round_trip` runs the loop.
 """
@@ -32,6 +34,7 @@ from dragline_sim.calibration.errors import CalibrationDataError
 __all__ = [
     "BOUNDS",
     "PARAMETERS",
+    "bounded_step",
     "broyden_update",
     "from_unit",
     "local_jacobian",
@@ -137,6 +140,27 @@ def secant_step(
     step = -np.linalg.pinv(jacobian) @ r
     length = float(np.linalg.norm(step))
     return step * (trust_radius / length) if length > trust_radius else step
+
+
+def bounded_step(
+    jacobian: np.ndarray,
+    r: np.ndarray,
+    unit: np.ndarray,
+    trust_radius: float = DEFAULT_TRUST_RADIUS,
+) -> np.ndarray:
+    """:func:`secant_step` from ``unit`` with the parameters at a bound that the step would
+    push further out held fixed (and the step solved again on the others), so that a
+    saturated parameter does not use up the trust radius."""
+    unit = np.asarray(unit, float)
+    free = np.ones(unit.shape[0], bool)
+    while free.any():
+        step = np.zeros(unit.shape[0])
+        step[free] = secant_step(jacobian[:, free], r, trust_radius)
+        blocked = free & (((unit <= 0.0) & (step < 0.0)) | ((unit >= 1.0) & (step > 0.0)))
+        if not blocked.any():
+            return step
+        free &= ~blocked
+    return np.zeros(unit.shape[0])
 
 
 def broyden_update(jacobian: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.ndarray:

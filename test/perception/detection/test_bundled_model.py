@@ -23,6 +23,7 @@ def card():
 def test_card_figures_are_the_models(card):
     torch.set_num_threads(2)
     held_out = card["held_out"]
+    safety = held_out["safety_operating_point"]
     detector = Detector(load_model(BUNDLED_MODEL), "eager", "cpu")
     figures = evaluate_detector(
         detector,
@@ -31,10 +32,17 @@ def test_card_figures_are_the_models(card):
         iou_threshold=held_out["iou_threshold"],
         count_difficult=held_out["count_difficult"],
         progress=False,
+        extra_thresholds=[t for t in [safety["score_threshold"]] if t is not None],
     )
     for key in ("map50", "detection_rate", "precision", "recall", "mean_class_accuracy"):
         assert figures[key] == pytest.approx(held_out[key], abs=2e-3), key
     assert figures["objects"] == held_out["objects"]
+    # the safety operating point's test figures (its threshold was chosen on other scenes)
+    threshold = safety["score_threshold"]
+    if threshold is not None:
+        (point,) = [p for p in figures["operating_points"] if p["score_threshold"] == threshold]
+        for key in ("detection_rate", "precision", "recall"):
+            assert point[key] == pytest.approx(safety["test"][key], abs=2e-3), key
 
 
 def test_card_describes_the_training_run(card):

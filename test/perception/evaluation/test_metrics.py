@@ -368,3 +368,22 @@ def test_detection_rate_by_phase_all_classes_and_errors():
     empty = detection_rate_by_phase([])
     assert all(s.frames == 0 and np.isnan(s.detection_rate) for s in empty.phases)
     assert CLASS_NAMES[BUCKET] == "Dragline Bucket"
+
+
+def test_safety_threshold_is_the_highest_meeting_the_rate_by_hand():
+    """Four objects found at scores 0.9, 0.6, 0.3 and 0.12, plus a stray at 0.4: the detection
+    rate is 4/4 up to 0.12, 3/4 to 0.3, 2/4 to 0.6. For 99 % the highest threshold is 0.12;
+    for 75 % it is 0.3 (the grid is 0.01 apart); at 0.3 precision is 3/4 (the stray counts)."""
+    from dragline_perception.training.evaluate import operating_point, safety_threshold
+
+    boxes = [[0, 0, 10, 10], [20, 0, 30, 10], [40, 0, 50, 10], [60, 0, 70, 10]]
+    truths = [gt(boxes, [DOZER] * 4)]
+    found = [
+        det([*boxes, [80, 0, 90, 10]], [0.9, 0.6, 0.3, 0.12, 0.4], [DOZER] * 5),
+    ]
+    assert safety_threshold(truths, found, target=0.99) == pytest.approx(0.12)
+    assert safety_threshold(truths, found, target=0.75) == pytest.approx(0.3)
+    assert safety_threshold(truths, found, target=0.99, grid=(0.2, 0.5)) is None
+    point = operating_point(truths, found, 0.3)
+    assert point["detection_rate"] == pytest.approx(0.75)
+    assert point["precision"] == pytest.approx(0.75) and point["recall"] == pytest.approx(0.75)

@@ -70,3 +70,16 @@ def test_local_fit_recovers_a_linear_jacobian_and_one_step_solves_it() -> None:
 def test_residual_refuses_an_unusable_test() -> None:
     with pytest.raises(CalibrationDataError, match="youngs_modulus"):
         secant.residual({**TARGET, "youngs_modulus": 0.0}, TARGET)
+
+
+def test_a_parameter_at_its_bound_is_held_and_the_step_solved_on_the_others() -> None:
+    """Residual 1 along the first row; the Jacobian says raise parameter 1 (cheapest) or 0.
+    Parameter 1 sits at its upper bound, so the step uses parameter 0 alone: -1 / 2."""
+    jacobian = np.array([[2.0, 4.0, 0.0, 0.0]])
+    r = np.array([-1.0])
+    free = secant.bounded_step(jacobian, r, np.array([0.5, 0.5, 0.5, 0.5]), trust_radius=10.0)
+    np.testing.assert_allclose(free, [0.1, 0.2, 0.0, 0.0])  # least norm: J^T / |J|^2
+    held = secant.bounded_step(jacobian, r, np.array([0.5, 1.0, 0.5, 0.5]), trust_radius=10.0)
+    np.testing.assert_allclose(held, [0.5, 0.0, 0.0, 0.0])
+    stuck = secant.bounded_step(jacobian, r, np.array([1.0, 1.0, 0.5, 0.5]), trust_radius=10.0)
+    np.testing.assert_allclose(stuck, 0.0)
