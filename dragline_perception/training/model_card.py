@@ -68,7 +68,7 @@ def _misses(metrics: dict) -> list[str]:
         ]
         for row in points:
             lines.append(
-                f"| {row['score_threshold']:g} | {pct(row['detection_rate'])} | "
+                f"| {row['score_threshold']:g} | {100 * row['detection_rate']:.2f} % | "
                 f"{pct(row['mean_class_accuracy'])} | {pct(row['precision'])} | "
                 f"{pct(row['recall'])} |"
             )
