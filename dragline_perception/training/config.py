@@ -26,6 +26,9 @@ class TrainConfig:
         weight_decay: L2 weight on convolution kernels (Table 4.2: 4e-5).
         lr_decay_factor, lr_decay_steps: staircase exponential decay (0.95 every 800720
             steps: Table 4.3; at our step counts it never fires unless set lower).
+        lr_cooldown_step, lr_cooldown_factor: from step ``lr_cooldown_step`` on (0: never),
+            the rate is also multiplied by ``lr_cooldown_factor`` (beyond Table 4.3: the
+            usual final drop of a long run; the bundled model's, MODEL_CARD.md).
         augmentations: names enabled; each batch uses 0 to ``max_augmentations_per_batch``
             of them at random (default: the thesis's Model 2: flips, random crop, noise).
         data: ``"synthetic"`` (procedural scenes, seeds from ``seed``) or a folder of
@@ -50,6 +53,8 @@ class TrainConfig:
     weight_decay: float = 4e-5
     lr_decay_factor: float = 0.95
     lr_decay_steps: int = 800720
+    lr_cooldown_step: int = 0
+    lr_cooldown_factor: float = 0.1
     augmentations: tuple[str, ...] = ("hflip", "random_crop", "salt_and_pepper")
     max_augmentations_per_batch: int = 2
     data: str = "synthetic"
@@ -74,6 +79,8 @@ class TrainConfig:
             (self.weight_decay >= 0, "weight_decay must be >= 0"),
             (0 < self.lr_decay_factor <= 1, "lr_decay_factor must be in (0, 1]"),
             (self.lr_decay_steps >= 1, "lr_decay_steps must be >= 1"),
+            (self.lr_cooldown_step >= 0, "lr_cooldown_step must be >= 0"),
+            (0 < self.lr_cooldown_factor <= 1, "lr_cooldown_factor must be in (0, 1]"),
             (self.max_augmentations_per_batch >= 0, "max_augmentations_per_batch must be >= 0"),
             (self.scene_size >= 32, "scene_size must be >= 32"),
             (self.checkpoint_every >= 1, "checkpoint_every must be >= 1"),

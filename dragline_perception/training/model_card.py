@@ -158,7 +158,14 @@ def write_model_card(
         f"- {training['steps']} RMSProp steps of {train['batch_size']} images "
         f"({training['images_seen']} scenes), {hours:.2f} h on {machine}.",
         f"- Learning rate {train['learning_rate']} x {train['lr_decay_factor']} every "
-        f"{train['lr_decay_steps']} steps, momentum {train['momentum']}, "
+        f"{train['lr_decay_steps']} steps"
+        + (
+            f", and x {train['lr_cooldown_factor']} from step {train['lr_cooldown_step']:,} "
+            "on (a cool-down)"
+            if train.get("lr_cooldown_step")
+            else ""
+        )
+        + f", momentum {train['momentum']}, "
         f"decay {train['rms_decay']}, epsilon {train['rms_epsilon']}, "
         f"L2 {train['weight_decay']}.",
         f"- Loss (eq. 4.23 per positive anchor) {training['first_logged_loss']:.2f} at the first "

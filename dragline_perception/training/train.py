@@ -72,8 +72,12 @@ def make_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
 
 
 def learning_rate(cfg: TrainConfig, step: int) -> float:
-    """Staircase exponential decay: ``lr * factor ** floor(step / decay_steps)``."""
-    return cfg.learning_rate * cfg.lr_decay_factor ** (step // cfg.lr_decay_steps)
+    """Staircase exponential decay, ``lr * factor ** floor(step / decay_steps)``, times
+    ``lr_cooldown_factor`` from ``lr_cooldown_step`` on (when that is set)."""
+    rate = cfg.learning_rate * cfg.lr_decay_factor ** (step // cfg.lr_decay_steps)
+    if cfg.lr_cooldown_step and step >= cfg.lr_cooldown_step:
+        rate *= cfg.lr_cooldown_factor
+    return rate
 
 
 def write_run_config(path: Path, model_cfg: DragNetConfig, cfg: TrainConfig) -> None:

@@ -112,3 +112,21 @@ def test_training_resumes_from_its_checkpoint(trained):
     assert resumed.steps == 310
     rows = (trained.run_dir / "loss.csv").read_text().splitlines()
     assert rows[-1].startswith("310,") and rows[-2].startswith("300,")
+
+
+def test_learning_rate_schedule_by_hand():
+    """Staircase decay (Table 4.3's form) and the cool-down factor from its step on: with
+    0.004, 0.95 every 2000 steps and a tenth from 27,000, step 26,999 has 0.004 * 0.95**13
+    and step 27,000 a tenth of the same; a cool-down step of 0 never fires."""
+    from dragline_perception.errors import ConfigError
+    from dragline_perception.training.train import learning_rate
+
+    cfg = TrainConfig(learning_rate=0.004, lr_decay_steps=2000, lr_cooldown_step=27000)
+    assert learning_rate(cfg, 0) == pytest.approx(0.004)
+    assert learning_rate(cfg, 26999) == pytest.approx(0.004 * 0.95**13)
+    assert learning_rate(cfg, 27000) == pytest.approx(0.0004 * 0.95**13)
+    assert learning_rate(cfg, 29000) == pytest.approx(0.0004 * 0.95**14)
+    plain = TrainConfig(learning_rate=0.004, lr_decay_steps=2000)
+    assert learning_rate(plain, 40000) == pytest.approx(0.004 * 0.95**20)
+    with pytest.raises(ConfigError, match="lr_cooldown_factor"):
+        TrainConfig(lr_cooldown_factor=0.0)
