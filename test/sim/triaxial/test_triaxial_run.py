@@ -27,8 +27,10 @@ from dragline_sim.triaxial import (
     run_triaxial_test,
 )
 
-# CI size: 300 spheres, contacts 1,000 times stiffer than p_c, inertial number 5e-4.
-CI = {"particle_count": 300, "inertial_number": 5e-4, "max_axial_strain": 0.05}
+# CI size: 300 spheres, contacts 1,000 times stiffer than p_c, inertial number 5e-4. Up to 8 %
+# axial strain: with 5 %, one machine's rounding put the 2 MPa peak at 4.9 % strain, too late to
+# see the drop after it (the test stops once past the peak, so the bound only matters then).
+CI = {"particle_count": 300, "inertial_number": 5e-4, "max_axial_strain": 0.08}
 E_STAR = 1e9  # Pa
 FRICTION = 0.5
 
