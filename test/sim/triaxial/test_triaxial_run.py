@@ -28,7 +28,7 @@ from dragline_sim.triaxial import (
 )
 
 # CI size: 300 spheres, contacts 1,000 times stiffer than p_c, inertial number 5e-4. Up to 8 %
-# axial strain: with 5 %, one machine's rounding put the 2 MPa peak at 4.9 % strain, too late to
+# axial strain: with 5 %, one machine's rounding put one test's peak at 4.9 % strain, too late to
 # see the drop after it (the test stops once past the peak, so the bound only matters then).
 CI = {"particle_count": 300, "inertial_number": 5e-4, "max_axial_strain": 0.08}
 E_STAR = 1e9  # Pa
