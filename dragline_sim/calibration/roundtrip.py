@@ -159,21 +159,18 @@ def round_trip(
         raise CalibrationDataError(f"refinements must be >= 0, got {refinements}")
     if method not in ("secant", "model"):
         raise CalibrationDataError(f"method must be 'secant' or 'model', got {method!r}")
-    if method == "secant":
-        return _secant_round_trip(
-            target, predict, simulate, refinements, progress, samples or (), trust_radius
-        )
     query = {p: float(target[p]) for p in PROPERTIES}
     parameters = _valid_prediction(predict, query)
     if parameters is None:
         raise CalibrationDataError(f"the model predicts invalid micro-parameters for {query}")
+    if method == "secant":
+        return _secant_round_trip(
+            target, query, parameters, simulate, refinements, progress, samples or (),
+            trust_radius,
+        )  # fmt: skip
     steps: list[RoundTripStep] = []
     for index in range(refinements + 1):
-        simulated = {p: float(v) for p, v in simulate(parameters).items()}
-        step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
-        steps.append(step)
-        if progress is not None:
-            progress(index, step)
+        simulated = _run_step(target, query, parameters, simulate, steps, progress)
         if index == refinements:
             break
         corrected = corrected_query(query, target, simulated)
@@ -191,21 +188,23 @@ def round_trip(
 MAX_HALVINGS = 4
 
 
-def _secant_round_trip(target, predict, simulate, refinements, progress, samples, radius):
-    query = {p: float(target[p]) for p in PROPERTIES}
-    parameters = _valid_prediction(predict, query)
-    if parameters is None:
-        raise CalibrationDataError(f"the model predicts invalid micro-parameters for {query}")
+def _run_step(target, query, parameters, simulate, steps, progress) -> dict[str, float]:
+    """One triaxial point: simulate, score, append to ``steps``, report; the properties."""
+    simulated = {p: float(v) for p, v in simulate(parameters).items()}
+    step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
+    steps.append(step)
+    if progress is not None:
+        progress(len(steps) - 1, step)
+    return simulated
+
+
+def _secant_round_trip(target, query, parameters, simulate, refinements, progress, samples, radius):
     # fitted before any triaxial run, so that too few samples fail fast
     jacobian = secant.local_jacobian(samples, target) if refinements else None
     steps: list[RoundTripStep] = []
     base = None
     for index in range(refinements + 1):
-        simulated = {p: float(v) for p, v in simulate(parameters).items()}
-        step = RoundTripStep(query, parameters, simulated, property_errors_pct(target, simulated))
-        steps.append(step)
-        if progress is not None:
-            progress(index, step)
+        simulated = _run_step(target, query, parameters, simulate, steps, progress)
         if base is not None:  # Broyden: the Jacobian now maps the step taken onto its change
             jacobian = secant.broyden_update(
                 jacobian,
