@@ -34,28 +34,49 @@ def match_detections(
     detection_boxes: np.ndarray,
     detection_scores: np.ndarray,
     iou_threshold: float = 0.5,
+    truth_labels: np.ndarray | None = None,
+    detection_labels: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Class-agnostic one-to-one assignment of one image's detections to its objects.
+    """One-to-one assignment of one image's detections to its objects, greedy by score.
 
-    Detections are taken in descending score order (ties keep input order); each claims the
-    still-unclaimed object it overlaps most, if that IoU is ``>= iou_threshold``. Every object
-    thus gets the highest-scoring overlapping detection that no higher-scoring detection
-    claimed first.
+    Without labels: detections are taken in descending score order (ties keep input order);
+    each claims the still-unclaimed object it overlaps most, if that IoU is
+    ``>= iou_threshold``.
+
+    With labels (what :func:`confusion_matrix` uses), two passes of that rule: first each
+    detection may claim only objects of its own class (the VOC rule for a true positive), then
+    the detections still free claim the objects still free of any class (the confusion
+    matrix's off-diagonal cells). So a correct detection is never lost to a neighbour it
+    happens to overlap more: a drill standing on a formation, whose box overlaps the
+    formation's box more than its own, still detects the drill.
 
     Args:
         truth_boxes: ``(N, 4)`` pixel xyxy ground-truth boxes.
         detection_boxes: ``(M, 4)`` pixel xyxy, already cut at the score threshold.
         detection_scores: ``(M,)``.
+        truth_labels, detection_labels: ``(N,)`` and ``(M,)`` class ids, both or neither.
 
     Returns:
         ``(N,)`` int64: the detection index assigned to each object, ``-1`` if none.
     """
+    if (truth_labels is None) != (detection_labels is None):
+        raise ValueError("give both truth_labels and detection_labels, or neither")
     iou = pairwise_iou(detection_boxes, truth_boxes)
     assigned = np.full(iou.shape[1], -1, dtype=np.int64)
-    for index in np.argsort(-np.asarray(detection_scores, dtype=np.float64), kind="stable"):
-        candidates = (iou[index] >= iou_threshold) & (assigned < 0)
-        if candidates.any():
-            assigned[int(np.argmax(np.where(candidates, iou[index], -1.0)))] = index
+    order = np.argsort(-np.asarray(detection_scores, dtype=np.float64), kind="stable")
+    passes = [np.ones_like(iou, dtype=bool)]
+    if truth_labels is not None:
+        same_class = np.asarray(detection_labels)[:, None] == np.asarray(truth_labels)[None, :]
+        passes.insert(0, same_class)
+    used = np.zeros(iou.shape[0], dtype=bool)
+    for allowed in passes:
+        for index in order:
+            if used[index]:
+                continue
+            candidates = allowed[index] & (iou[index] >= iou_threshold) & (assigned < 0)
+            if candidates.any():
+                assigned[int(np.argmax(np.where(candidates, iou[index], -1.0)))] = index
+                used[index] = True
     return assigned
 
 
@@ -190,9 +211,10 @@ def confusion_matrix(
     """Figure 4.16 with an "Undetected" column, from per-image ground truth and detections.
 
     Rule, per image: keep detections with score ``>= score_threshold``; assign them to
-    ground-truth objects one-to-one, class-agnostically, greedy by score
-    (:func:`match_detections`): each object gets the highest-scoring detection overlapping it
-    at IoU ``>= iou_threshold`` that a higher-scoring detection did not claim first. The
+    ground-truth objects one-to-one, greedy by score (:func:`match_detections` with labels):
+    first each object gets the highest-scoring detection of its own class overlapping it at
+    IoU ``>= iou_threshold`` that a higher-scoring one did not claim first, then the objects
+    left over are matched the same way to the detections left over, of any class. The
     object's row is its true class; its column is the assigned detection's label, or
     Undetected if none. A TP is a detection assigned to an object of its own class; a kept
     detection assigned to nothing, or to another class, lowers that class's precision.
@@ -214,7 +236,9 @@ def confusion_matrix(
     num_detections = np.zeros(num_classes, dtype=np.int64)
     for truth, found in zip(ground_truth, detections, strict=True):
         kept = found.above(score_threshold)
-        assigned = match_detections(truth.boxes, kept.boxes, kept.scores, iou_threshold)
+        assigned = match_detections(
+            truth.boxes, kept.boxes, kept.scores, iou_threshold, truth.labels, kept.labels
+        )
         counted = np.ones(len(kept), dtype=bool)
         for row, detection, difficult in zip(truth.labels, assigned, truth.difficult, strict=True):
             if difficult and not count_difficult:
@@ -239,7 +263,7 @@ def detection_rate_by_size(
     bins=SIZE_BINS,
     class_names: Sequence[str] = CLASS_NAMES,
 ) -> dict[str, dict[str, float]]:
-    """Detection rate per object size (the same class-agnostic assignment as
+    """Detection rate per object size (the same assignment as
     :func:`confusion_matrix`, difficult objects left out).
 
     Args:
@@ -254,7 +278,9 @@ def detection_rate_by_size(
     sides, found = [], []
     for truth, image_detections in zip(ground_truth, detections, strict=True):
         kept = image_detections.above(score_threshold)
-        assigned = match_detections(truth.boxes, kept.boxes, kept.scores, iou_threshold)
+        assigned = match_detections(
+            truth.boxes, kept.boxes, kept.scores, iou_threshold, truth.labels, kept.labels
+        )
         keep = ~truth.difficult
         widths = truth.boxes[:, 2] - truth.boxes[:, 0]
         heights = truth.boxes[:, 3] - truth.boxes[:, 1]

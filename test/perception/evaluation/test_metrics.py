@@ -232,6 +232,32 @@ def test_assignment_is_one_to_one_greedy_by_score():
     assert result.detection_rate == 1.0
 
 
+def test_a_correct_detection_is_not_lost_to_a_neighbour_it_overlaps_more():
+    # A drill (g1, 10 x 10) stands on a formation (g2, 10 x 12). The drill detection d1 at
+    # [0, 0, 10, 12] overlaps the formation exactly (IoU 1) and the drill at 100 / 120 = 0.83;
+    # the formation detection d2 is on [0, 1, 10, 12], IoU 110 / 120 = 0.92 with the
+    # formation and 90 / 120 = 0.75 with the drill. Class-agnostic greedy matching lets d1
+    # (higher score) take the formation and d2 the drill: both objects off the diagonal.
+    # Same class first puts both on it.
+    fmn = class_id("Fmn_A")
+    drill = class_id("Blast Drill")
+    truths = [gt([[0, 0, 10, 10], [0, 0, 10, 12]], [drill, fmn])]
+    found = [det([[0, 0, 10, 12], [0, 1, 10, 12]], [0.9, 0.8], [drill, fmn])]
+    result = confusion_matrix(truths, found)
+    assert result.matrix[drill, drill] == 1 and result.matrix[fmn, fmn] == 1
+    assert result.mean_precision == 1.0 and result.detection_rate == 1.0
+    # Without labels the assignment is the class-agnostic one: d1 takes g2, d2 takes g1.
+    from dragline_perception.evaluation import match_detections
+
+    boxes = truths[0].boxes
+    assert match_detections(boxes, found[0].boxes, found[0].scores).tolist() == [1, 0]
+    assert match_detections(
+        boxes, found[0].boxes, found[0].scores, 0.5, truths[0].labels, found[0].labels
+    ).tolist() == [0, 1]
+    with pytest.raises(ValueError, match="both"):
+        match_detections(boxes, found[0].boxes, found[0].scores, 0.5, truths[0].labels)
+
+
 def test_detection_rate_25_undetected_of_288_is_913_percent():
     # 16 images with one object of every class each: 288 objects, the thesis's test size.
     boxes = [[10 * k, 0, 10 * k + 8, 8] for k in range(NUM_CLASSES)]
