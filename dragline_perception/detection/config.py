@@ -29,6 +29,9 @@ class DragNetConfig:
         bn_decay, bn_eps: batch-norm moving-average decay and epsilon (Table 4.2).
         class_names: the label map (18 classes).
         min_scale, max_scale, aspect_ratios: anchors (Table 4.2).
+        small_anchor_scale, small_anchor_ratios: extra boxes of this scale (below
+            min_scale), one per ratio, on the lowest feature map; no ratios (the default):
+            none, Liu et al.'s layout. See :mod:`dragline_perception.detection.anchors`.
         similarity: "iou" or "ioa" matcher (Table 5.2's similarity calculator).
         match_threshold, unmatched_threshold: matcher thresholds (Table 4.2: 0.5, 0.5).
         box_scale_factors: box-coder scales (TF OD API SSD default 10, 10, 5, 5).
@@ -51,6 +54,8 @@ class DragNetConfig:
     min_scale: float = 0.2
     max_scale: float = 0.95
     aspect_ratios: tuple[float, ...] = (1 / 3, 0.5, 1.0, 2.0, 3.0)
+    small_anchor_scale: float = 0.1
+    small_anchor_ratios: tuple[float, ...] = ()
     similarity: str = "iou"
     match_threshold: float = 0.5
     unmatched_threshold: float = 0.5
@@ -67,6 +72,9 @@ class DragNetConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "class_names", tuple(self.class_names))
         object.__setattr__(self, "aspect_ratios", tuple(float(a) for a in self.aspect_ratios))
+        object.__setattr__(
+            self, "small_anchor_ratios", tuple(float(a) for a in self.small_anchor_ratios)
+        )
         object.__setattr__(
             self, "box_scale_factors", tuple(float(s) for s in self.box_scale_factors)
         )
@@ -88,6 +96,11 @@ class DragNetConfig:
             (len(self.class_names) >= 1, "class_names must not be empty"),
             (0 < self.min_scale <= self.max_scale <= 1, "need 0 < min_scale <= max_scale <= 1"),
             (all(a > 0 for a in self.aspect_ratios), "aspect_ratios must be > 0"),
+            (all(a > 0 for a in self.small_anchor_ratios), "small_anchor_ratios must be > 0"),
+            (
+                not self.small_anchor_ratios or 0 < self.small_anchor_scale < self.min_scale,
+                "small_anchor_scale must be in (0, min_scale)",
+            ),
             (self.similarity in ("iou", "ioa"), "similarity must be 'iou' or 'ioa'"),
             (
                 0 <= self.unmatched_threshold <= self.match_threshold <= 1,

@@ -21,7 +21,7 @@ class MultiboxHead(nn.Module):
     def __init__(
         self,
         in_channels: Sequence[int],
-        anchors_per_cell: int,
+        anchors_per_cell: int | Sequence[int],
         num_classes: int,
         kernel_size: int = 1,
         class_prior: float = 0.01,
@@ -29,13 +29,20 @@ class MultiboxHead(nn.Module):
         super().__init__()
         pad = kernel_size // 2
         self.num_classes = num_classes
-        self.anchors_per_cell = anchors_per_cell
+        if isinstance(anchors_per_cell, int):
+            anchors_per_cell = [anchors_per_cell] * len(in_channels)
+        if len(anchors_per_cell) != len(in_channels):
+            raise ValueError(
+                f"{len(anchors_per_cell)} anchor counts for {len(in_channels)} feature maps"
+            )
+        self.anchors_per_cell = tuple(anchors_per_cell)  # per feature map
         self.box_convs = nn.ModuleList(
-            nn.Conv2d(c, anchors_per_cell * 4, kernel_size, padding=pad) for c in in_channels
+            nn.Conv2d(c, a * 4, kernel_size, padding=pad)
+            for c, a in zip(in_channels, anchors_per_cell, strict=True)
         )
         self.class_convs = nn.ModuleList(
-            nn.Conv2d(c, anchors_per_cell * num_classes, kernel_size, padding=pad)
-            for c in in_channels
+            nn.Conv2d(c, a * num_classes, kernel_size, padding=pad)
+            for c, a in zip(in_channels, anchors_per_cell, strict=True)
         )
         # Start every sigmoid score near class_prior, so the first steps are not swamped by
         # the thousands of background anchors (a standard prior for sigmoid detectors).

@@ -15,7 +15,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from dragline_perception.detection.anchors import anchors_per_cell, generate_anchors
+from dragline_perception.detection.anchors import anchors_per_layer, generate_anchors
 from dragline_perception.detection.backbone import MobileNetV1, SsdExtraLayers
 from dragline_perception.detection.box_coding import BoxCoder
 from dragline_perception.detection.boxes import corners_to_centres
@@ -76,6 +76,8 @@ class DragNet(nn.Module):
             config.aspect_ratios,
             config.min_scale,
             config.max_scale,
+            config.small_anchor_scale,
+            config.small_anchor_ratios,
         )
         self.register_buffer("anchors", anchors, persistent=False)
 
@@ -165,7 +167,9 @@ def build_dragnet(config: DragNetConfig | None = None) -> DragNet:
     extras = SsdExtraLayers(backbone.out_channels[-1], **common)
     head = MultiboxHead(
         backbone.out_channels + extras.out_channels,
-        anchors_per_cell(cfg.aspect_ratios),
+        anchors_per_layer(
+            len(feature_map_sizes(cfg.input_size)), cfg.aspect_ratios, cfg.small_anchor_ratios
+        ),
         cfg.num_classes,
     )
     matcher = Matcher(cfg.similarity, cfg.match_threshold, cfg.unmatched_threshold)

@@ -202,7 +202,7 @@ def train(
     start_step, elapsed = 0, 0.0
     if checkpoint_path.exists():
         payload = read_checkpoint(checkpoint_path)
-        if payload["config"] != model_cfg.to_dict():
+        if DragNetConfig.from_dict(payload["config"]) != model_cfg:  # older files lack new keys
             raise ModelFileError(
                 f"{checkpoint_path} was trained with another model config; use a new run "
                 "folder or the same config"

@@ -5,7 +5,11 @@ import math
 import pytest
 import torch
 
-from dragline_perception.detection.anchors import anchor_scales, generate_anchors
+from dragline_perception.detection.anchors import (
+    anchor_scales,
+    anchors_per_layer,
+    generate_anchors,
+)
 from dragline_perception.detection.box_coding import BoxCoder
 from dragline_perception.detection.model import feature_map_sizes
 
@@ -46,6 +50,42 @@ def test_anchor_order_is_row_then_column_then_shape():
 def test_total_anchor_count_ssd300():
     sizes = feature_map_sizes(300)
     assert generate_anchors(sizes).shape[0] == 6 * sum(s * s for s in sizes) == 3000
+
+
+def test_small_anchors_follow_the_six_on_the_lowest_layer_only():
+    # Two layers of 2 and 1 cells: the lowest gets, after its six, 0.1 x (sqrt r, 1 / sqrt r)
+    # boxes for r = 0.5, 1, 2 at each of its 4 cells; the upper one keeps six.
+    anchors = generate_anchors(
+        [2, 1], min_scale=0.2, max_scale=0.95, small_scale=0.1, small_ratios=(0.5, 1.0, 2.0)
+    )
+    assert anchors.shape == (4 * 9 + 1 * 6, 4)
+    lowest = anchors[: 4 * 9].reshape(4, 9, 4)
+    small = torch.tensor(
+        [(0.1 * math.sqrt(0.5), 0.1 / math.sqrt(0.5)), (0.1, 0.1),
+         (0.1 * math.sqrt(2), 0.1 / math.sqrt(2))]
+    )  # fmt: skip
+    assert torch.allclose(lowest[:, 6:, 2:], small.expand(4, 3, 2))
+    assert torch.allclose(lowest[:, 6:, :2], lowest[:, :3, :2])  # same cell centres
+    plain = generate_anchors([2, 1], min_scale=0.2, max_scale=0.95)
+    assert torch.equal(lowest[:, :6], plain[:24].reshape(4, 6, 4))
+    assert torch.equal(anchors[36:], plain[24:])
+    assert anchors_per_layer(2, (1 / 3, 0.5, 1.0, 2.0, 3.0), (0.5, 1.0, 2.0)) == [9, 6]
+    with pytest.raises(ValueError, match="small_scale"):
+        generate_anchors([2], min_scale=0.2, small_scale=0.3, small_ratios=(1.0,))
+
+
+def test_small_anchor_config_is_checked():
+    from dragline_perception.detection.config import DragNetConfig
+    from dragline_perception.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="small_anchor_scale"):
+        DragNetConfig(small_anchor_scale=0.25, small_anchor_ratios=(1.0,))
+    with pytest.raises(ConfigError, match="small_anchor_ratios"):
+        DragNetConfig(small_anchor_ratios=(-1.0,))
+    # a checkpoint written before these keys existed reads as having none
+    old = DragNetConfig().to_dict()
+    del old["small_anchor_scale"], old["small_anchor_ratios"]
+    assert DragNetConfig.from_dict(old) == DragNetConfig()
 
 
 def test_encode_by_hand_and_round_trip():
