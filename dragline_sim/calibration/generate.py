@@ -137,6 +137,33 @@ def refined_box(records: Sequence[dict]) -> Box:
     return Box(ranges)
 
 
+#: triaxial settings that a point samples (a micro-parameter), not part of the lab's protocol
+PER_POINT_SETTINGS = ("rolling_friction",)
+
+
+def check_one_protocol(records: Sequence[dict], source: str | Path = "results") -> dict | None:
+    """The triaxial settings the finished points share (the first point's), after checking
+    that every point ran the same protocol: rows from two protocols (e.g. two strain caps)
+    would teach the model two different maps. Raises ConfigError naming the first setting
+    that differs."""
+    finished = [r["result"]["settings"] for r in records if (r.get("result") or {}).get("settings")]
+    if not finished:
+        return None
+    first = finished[0]
+    for name in sorted(set().union(*finished) - set(PER_POINT_SETTINGS)):
+        values: dict[str, int] = {}
+        for settings in finished:
+            key = json.dumps(settings.get(name), sort_keys=True)
+            values[key] = values.get(key, 0) + 1
+        if len(values) > 1:
+            counts = ", ".join(f"{v} in {n} points" for v, n in values.items())
+            raise ConfigError(
+                f"{source} mixes triaxial protocols: {name} is {counts}; regenerate the older "
+                "points under one protocol, or keep each protocol in its own file"
+            )
+    return first
+
+
 def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, dict]:
     """One row per finished test of the results file, and its provenance (points, tests,
     core-seconds, the settings and the code version)."""
@@ -152,14 +179,13 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
     }  # fmt: skip
     wall = 0.0
     dropped = 0
-    settings = None
+    settings = check_one_protocol(records, results_path)
     versions: dict[str, int] = {}
     for record in records:
         result = record["result"]
         wall += float(result.get("wall_time_s", 0.0))
         version = result.get("code_version", UNRECORDED_VERSION)
         versions[version] = versions.get(version, 0) + 1
-        settings = settings or result.get("settings")
         for test in result["tests"]:
             values = (
                 result["effective_modulus_pa"], result["friction"], result["stiffness_ratio"],

@@ -76,8 +76,16 @@ class TriaxialSettings:
             seed-to-seed scatter (+-7 %) at 2.5e-4 and halving I doubles the cost.
         strain_rate_per_s: an explicit axial strain rate (1/s) in place of the one from
             ``inertial_number``; ``None`` to use that.
-        max_axial_strain: the test stops here at the latest (0.05: the dense specimens peak
-            at 1-3 % axial strain).
+        max_axial_strain: the test stops here at the latest, and a specimen still hardening
+            then "fails" at this strain. 0.15, the failure criterion of the standard
+            laboratory triaxial tests (ASTM D7181, D4767, D2850: the peak deviator, or the
+            deviator at 15 % axial strain if no peak comes first). Dense frictional
+            specimens peak at 1-3 % and stop soon after; a soft, strong one needs the room:
+            the peak deviator is at most about E_ym times the strain at the peak, so a cap
+            eps bounds mu_f = q / (q + 2 p_c) by E_ym eps / (E_ym eps + 2 p_c). With the
+            earlier 0.05 and the Rangal formation's E_ym = 0.28 GPa that bound is 0.875,
+            0.78 and 0.70 at 1, 2 and 3 MPa (mean 0.785, below its mu_f of 0.87 whatever the
+            micro-parameters); 0.15 lifts it above 0.87 at every pressure.
         post_peak_drop, post_peak_strain: the test stops earlier, once the (smoothed)
             deviator has fallen by ``post_peak_drop`` (a fraction) below its peak *and* the
             axial strain is at least ``post_peak_strain`` beyond the peak's.
@@ -137,7 +145,7 @@ class TriaxialSettings:
 
     inertial_number: float = 2.5e-4
     strain_rate_per_s: float | None = None
-    max_axial_strain: float = 0.05
+    max_axial_strain: float = 0.15
     post_peak_drop: float = 0.05
     post_peak_strain: float = 0.02
     record_strain_interval: float = 5e-5

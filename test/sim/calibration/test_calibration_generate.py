@@ -86,3 +86,17 @@ def test_generated_points_give_a_training_csv_and_resume(tmp_path) -> None:
     lines = results.read_text().count("\n")
     run_sweep(generate.run_calibration_point, tasks, results, workers=1, progress=False)
     assert results.read_text().count("\n") == lines
+
+
+def test_a_results_file_mixing_two_protocols_is_refused() -> None:
+    """Rows of two strain caps would teach two maps at once; the sampled mu_r may differ."""
+
+    def record(**settings):
+        base = {"max_axial_strain": 0.15, "particle_count": 1000, "rolling_friction": 0.0}
+        return {"result": {"settings": {**base, **settings}}}
+
+    same = [record(rolling_friction=0.1), record(rolling_friction=1.9), {"result": None}]
+    assert generate.check_one_protocol(same)["max_axial_strain"] == 0.15
+    assert generate.check_one_protocol([]) is None
+    with pytest.raises(ConfigError, match=r"max_axial_strain is 0.15 in 1 points, 0.05 in 1"):
+        generate.check_one_protocol([record(), record(max_axial_strain=0.05)], "f.jsonl")
