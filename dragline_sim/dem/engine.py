@@ -27,7 +27,7 @@ import numba
 import numpy as np
 
 from dragline_sim.dem import forces, integrate, neighbours
-from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh, servo_velocity
+from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh
 from dragline_sim.dem.contact import (
     H_OVERLAP,
     N_HISTORY,
@@ -183,19 +183,24 @@ class Simulation:
         )
         self._servo_gain = np.array([p.servo_gain_m_per_s_per_n for p in self.planes])
         self._servo_max_speed = np.array([p.servo_max_speed_m_per_s for p in self.planes])
-        self._servo_planes = [k for k, p in enumerate(self.planes) if p.servo_force_n is not None]
+        self._servo_planes = np.array(
+            [k for k, p in enumerate(self.planes) if p.servo_force_n is not None], dtype=np.int64
+        )
 
     def _apply_servos(self) -> None:
-        """Set each servo plane's velocity from the force the particles now exert on it."""
-        if not self._servo_planes:
+        """Set each servo plane's velocity from the force the particles now exert on it:
+        :func:`~dragline_sim.dem.boundaries.servo_velocity` for all servo planes at once (it
+        runs every step, where a Python loop over the planes cost a sixth of a small
+        specimen's step)."""
+        k = self._servo_planes
+        if not len(k):
             return
         force, _moment = self._body_resultants()
-        for k in self._servo_planes:
-            pushed = -float(np.dot(force[k], self.plane_normal[k]))
-            speed = servo_velocity(
-                pushed, self.plane_servo_force[k], self._servo_gain[k], self._servo_max_speed[k]
-            )
-            self.plane_velocity[k] = speed * self.plane_normal[k]
+        normal = self.plane_normal[k]
+        pushed = -(force[k] * normal).sum(axis=1)
+        cap = self._servo_max_speed[k]
+        speed = np.clip(self._servo_gain[k] * (self.plane_servo_force[k] - pushed), -cap, cap)
+        self.plane_velocity[k] = speed[:, None] * normal
 
     def _prepare_meshes(self) -> None:
         """Concatenate meshes into global vertex/face/edge arrays for the facet kernel."""

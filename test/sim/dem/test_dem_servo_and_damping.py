@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dragline_sim.dem.boundaries import Plane, box_walls
+from dragline_sim.dem.boundaries import Plane, box_walls, servo_velocity
 from dragline_sim.dem.contact import LinearContactModel
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.insertion import insert_random
@@ -64,6 +64,40 @@ def test_servo_lid_holds_its_target_force() -> None:
     springs = KN * overlap[overlap > 0].sum()
     assert springs == pytest.approx(target, rel=0.05)
     assert abs(sim.plane_velocity[-1, 2]) < 0.01  # the lid has come to rest
+
+
+def test_every_servo_plane_moves_as_servo_velocity_says() -> None:
+    """Three servo walls with their own targets, gains and speed caps (one far from its target,
+    so at its cap): after a step each wall's velocity is the scalar servo law
+    :func:`servo_velocity` applied to the force the engine reports on it."""
+    rng = np.random.default_rng(7)
+    radius = rng.uniform(0.003, 0.004, 100)
+    lo, hi = np.zeros(3), np.array([0.04, 0.04, 0.05])
+    position = insert_random(radius, lo, hi, rng)
+    settings = {"max_x": (5.0, 1e-3, 0.2), "max_y": (50.0, 4e-3, 0.05), "max_z": (1e4, 1e-2, 0.01)}
+    walls = []
+    for wall in box_walls(lo, hi, top=True):
+        if wall.name in settings:
+            target, gain, cap = settings[wall.name]
+            wall = Plane(point=wall.point, normal=wall.normal, name=wall.name,
+                         servo_force_n=target, servo_gain_m_per_s_per_n=gain,
+                         servo_max_speed_m_per_s=cap)  # fmt: skip
+        walls.append(wall)
+    sim = Simulation(position, radius, 2500.0, ball_model=MODEL, planes=walls,
+                     gravity=(0, 0, 0), local_damping=0.3, threads=1)  # fmt: skip
+    sim.step(300)
+    forces = sim.boundary_forces()
+    capped = 0
+    for k, wall in enumerate(sim.planes):
+        if wall.name not in settings:
+            assert np.all(sim.plane_velocity[k] == 0.0)
+            continue
+        target, gain, cap = settings[wall.name]
+        pushed = -float(np.dot(forces[wall.name][0], sim.plane_normal[k]))
+        speed = servo_velocity(pushed, target, gain, cap)
+        np.testing.assert_allclose(sim.plane_velocity[k], speed * sim.plane_normal[k], atol=1e-15)
+        capped += abs(speed) == cap
+    assert capped >= 1  # the 10 kN lid cannot be reached: it moves in at its cap
 
 
 def test_servo_settings_survive_a_checkpoint(tmp_path) -> None:
