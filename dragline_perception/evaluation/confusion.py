@@ -151,6 +151,12 @@ class ConfusionResult:
         return float(1.0 - ratio(self.num_undetected, self.num_objects))
 
     @property
+    def class_detection_rate(self) -> np.ndarray:
+        """``(C,)`` objects of the class detected (as any class) / objects of the class;
+        ``nan`` for an absent class. Where :attr:`detection_rate` is every class together."""
+        return ratio(self.num_ground_truth - self.matrix[:, -1], self.num_ground_truth)
+
+    @property
     def precision(self) -> np.ndarray:
         """``(C,)`` TP / detections of the class; ``nan`` for a class never predicted."""
         return ratio(self.true_positives, self.num_detections)
@@ -179,6 +185,7 @@ class ConfusionResult:
                 "num_detections": int(self.num_detections[index]),
                 "true_positives": int(self.true_positives[index]),
                 "accuracy": plain(self.class_accuracy[index]),
+                "detection_rate": plain(self.class_detection_rate[index]),
                 "precision": plain(self.precision[index]),
                 "recall": plain(self.recall[index]),
             }

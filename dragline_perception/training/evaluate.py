@@ -166,6 +166,14 @@ def evaluate_detector(
         "detection_rate_by_size": detection_rate_by_size(
             truth, detections, iou_threshold, score_threshold, class_names=names
         ),
+        "detection_rate_by_class": {
+            name: {
+                "objects": int(confusion.num_ground_truth[index]),
+                "rate": plain(confusion.class_detection_rate[index]),
+            }
+            for index, name in enumerate(names)
+            if confusion.present[index]
+        },
         "detection_rate_by_score_threshold": {
             f"{t:g}": plain(
                 confusion_matrix(

@@ -55,6 +55,19 @@ def _misses(metrics: dict) -> list[str]:
     bounds = {"small": "< 32 px", "medium": "32-96 px", "large": ">= 96 px"}
     for name, row in metrics["detection_rate_by_size"].items():
         lines.append(f"| {name} ({bounds.get(name, '')}) | {row['objects']} | {pct(row['rate'])} |")
+    by_class = metrics.get("detection_rate_by_class", {})
+    if by_class:
+        lines += [
+            "",
+            "By class (detected as any class; Human is the class a safety stop is for):",
+            "",
+            "| class | objects | detection rate |",
+            "|---|---|---|",
+            *(
+                f"| {name} | {row['objects']} | {pct(row['rate'])} |"
+                for name, row in by_class.items()
+            ),
+        ]
     points = metrics.get("operating_points", [])
     if points:
         lines += [
@@ -143,6 +156,16 @@ def write_model_card(
         f"activation {model['activation']}, {len(model['class_names'])} classes "
         "(thesis Figure 4.16's label map), sigmoid scores, NMS at IoU "
         f"{model['nms_iou_threshold']}.",
+        *(
+            [
+                f"Anchors at scales {model['min_scale']}-{model['max_scale']} (Table 4.2), and on "
+                f"the lowest feature map also boxes of scale {model['small_anchor_scale']} at "
+                f"aspect ratios {model['small_anchor_ratios']} (added to a trained model by "
+                "`dragline_perception.training.surgery`, then fine-tuned).",
+            ]
+            if model.get("small_anchor_ratios")
+            else []
+        ),
         "",
         "## Data",
         "",

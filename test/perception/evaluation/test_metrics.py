@@ -207,6 +207,9 @@ def test_wrong_class_and_missing_land_in_their_cells():
     assert result.matrix[BUCKET, BUCKET] == 1 and result.matrix[BUCKET, undetected] == 1
     assert result.matrix.sum() == 3 and result.num_undetected == 1
     assert result.class_accuracy[DOZER] == 0.0 and result.class_accuracy[BUCKET] == 0.5
+    # detected as any class: the dozer (taken for a grader) was detected, one bucket of two
+    assert result.class_detection_rate[DOZER] == 1.0 and result.class_detection_rate[BUCKET] == 0.5
+    assert np.isnan(result.class_detection_rate[GRADER])
     assert result.precision[GRADER] == 0.0 and np.isnan(result.recall[GRADER])
     assert result.accuracy == pytest.approx(1 / 3)
     assert result.detection_rate == pytest.approx(2 / 3)
