@@ -59,6 +59,8 @@ def operating_point(
     )
     return {
         "score_threshold": score_threshold,
+        "objects": int(result.num_objects),
+        "undetected": int(result.num_undetected),
         "detection_rate": plain(result.detection_rate),
         "mean_class_accuracy": plain(result.mean_class_accuracy),
         "precision": plain(result.mean_precision),
@@ -69,21 +71,44 @@ def operating_point(
 def safety_threshold(
     truth, detections, target: float = SAFETY_DETECTION_RATE, iou_threshold: float = 0.5,
     count_difficult: bool = False, class_names=None, grid=SAFETY_THRESHOLD_GRID,
+    confidence: float | None = None,
 ) -> float | None:
     """The highest score threshold of ``grid`` whose detection rate on these samples is at
     least ``target`` (None if even the lowest misses it). The detection rate can only fall as
     the threshold rises (a detection dropped frees no object), so this is the operating point
     with the most precision that still meets the target. Choose it on scenes other than the
-    test set's."""
+    test set's.
+
+    confidence: if given (e.g. 0.95), the rate must meet ``target`` with that one-sided
+    confidence instead: the lower Wilson bound of detected / objects at that level. A rate
+    that just meets 99 % on a sample is as likely as not below it on the next one.
+    """
     best = None
     for threshold in sorted(grid):
         point = operating_point(
             truth, detections, threshold, iou_threshold, count_difficult, class_names
         )
-        if point["detection_rate"] < target:
+        rate = point["detection_rate"]
+        if confidence is not None:
+            rate = detection_rate_lower_bound(
+                point["objects"] - point["undetected"], point["objects"], confidence
+            )
+        if rate < target:
             break
         best = threshold
     return best
+
+
+def detection_rate_lower_bound(detected: int, objects: int, confidence: float) -> float:
+    """One-sided lower confidence bound of a detection rate, Wilson's score interval
+    (scipy's ``binomtest(...).proportion_ci``; its two-sided level 2 c - 1 gives the one-sided
+    c)."""
+    from scipy.stats import binomtest
+
+    if objects == 0:
+        return float("nan")
+    level = 2.0 * confidence - 1.0
+    return float(binomtest(detected, objects).proportion_ci(level, method="wilson").low)
 
 
 def held_out_scenes(

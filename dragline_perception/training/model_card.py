@@ -24,6 +24,10 @@ __all__ = ["VALIDATION_SEED", "write_model_card"]
 #: seed of the validation scenes the safety operating point is chosen on (the test set is
 #: seed 0 of the same held-out stream; training draws from another stream)
 VALIDATION_SEED = 1
+#: the safety operating point must reach the target rate with this one-sided confidence on
+#: the validation scenes: picked at the bare 99 %, a threshold reached 98.83 % and 98.98 % on
+#: the test set (300 and 1,000 validation scenes; docs/dragnet_eval/small_anchors_ab/)
+SAFETY_CONFIDENCE = 0.95
 
 
 def _training_summary(run_dir: Path) -> dict:
@@ -109,14 +113,21 @@ def _safety(metrics: dict) -> list[str]:
             "",
         ]
     test = safety["test"]
+    level = safety.get("confidence")
+    confident = (
+        ""
+        if level is None
+        else f" with {100 * level:.0f} % confidence (the lower Wilson bound of the rate)"
+    )
     return [
         *lines,
         "",
         f"**Safety operating point: score threshold {safety['score_threshold']:g}**, the "
         f"highest (in steps of 0.01) whose detection rate reaches "
         f"{100 * SAFETY_DETECTION_RATE:.0f} % on {safety['validation_images']} validation "
-        f"scenes ({safety['validation_scenes']}; {pct(safety['validation_detection_rate'])} "
-        "there), not on the test set. On the test set it gives a detection rate of "
+        f"scenes{confident} ({safety['validation_scenes']}; "
+        f"{pct(safety['validation_detection_rate'])} there), not on the test set. On the test "
+        "set it gives a detection rate of "
         f"{pct(test['detection_rate'])} ({met(test['detection_rate'])}), mean class accuracy "
         f"{pct(test['mean_class_accuracy'])}, mean precision {pct(test['precision'])} and "
         f"mean recall {pct(test['recall'])}. Run the node with `score_threshold` "
@@ -138,6 +149,7 @@ def write_model_card(
         "training": training,
         "machine": machine,
     }
+    out_dir.mkdir(parents=True, exist_ok=True)
     json_path = out_dir / "model_card.json"
     json_path.write_text(json.dumps(card, indent=2) + "\n")
     model, train = training["model"], training["train"]
@@ -271,16 +283,24 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(models), help="folder for the card (models/)")
     parser.add_argument("--eval-dir", default="docs/dragnet_eval", help="metrics and plots")
     parser.add_argument("--count", type=int, default=300, help="held-out scenes (300)")
+    parser.add_argument(
+        "--validation-count", type=int, default=1000,
+        help="validation scenes the safety operating point is chosen on (1000: on 300, one "
+        "point of detection rate is about 14 objects, and a pick there missed 99 %% on the "
+        "test set by 0.2 points)",
+    )  # fmt: skip
     parser.add_argument("--score-threshold", type=float, default=0.5)
     parser.add_argument(
         "--machine", default="this project's 2-core CPU VM (no GPU), shared with other work"
     )
     args = parser.parse_args(argv)
     detector = Detector.from_file(args.model, "eager", "cpu")
-    validation = held_out_scenes(args.count, seed=VALIDATION_SEED)
+    validation = held_out_scenes(args.validation_count, seed=VALIDATION_SEED)
     validation_truth = [annotation for _, annotation in validation]
     validation_detections = detect_all(detector, validation, progress=False)
-    threshold = safety_threshold(validation_truth, validation_detections)
+    threshold = safety_threshold(
+        validation_truth, validation_detections, confidence=SAFETY_CONFIDENCE
+    )
     metrics = evaluate_detector(
         detector, held_out_scenes(args.count), args.eval_dir, args.score_threshold,
         progress=False, extra_thresholds=() if threshold is None else (threshold,),
@@ -288,6 +308,7 @@ def main(argv=None) -> int:
     metrics["safety_operating_point"] = {
         "score_threshold": threshold,
         "validation_images": len(validation),
+        "confidence": SAFETY_CONFIDENCE,
         "validation_scenes": f"held-out stream, seed {VALIDATION_SEED}",
         "validation_detection_rate": None
         if threshold is None

@@ -21,7 +21,7 @@ gravity; a dense specimen (frictionless radius expansion and consolidation, the 
 switched on for loading); strains from the wall positions, as PFC reads them (the platens' own
 contact compliance is about 4 % of the elastic axial strain, so E_ym reads about 4 % low; the
 lateral stress is constant, so Poisson's ratio is not affected); local damping 0.7 and no
-contact dashpots; quasi-static loading at an inertial number of 2.5e-4. Each choice is a
+contact dashpots; quasi-static loading at an inertial number of 5e-4. Each choice is a
 documented field of :class:`TriaxialSettings`.
 """
 

@@ -39,6 +39,7 @@ from dragline_sim.triaxial.specimen import Specimen, box_porosity, packing_model
 
 __all__ = [
     "ConsolidatedSpecimen",
+    "PeakWatch",
     "QuasiStaticError",
     "QuasiStaticWarning",
     "TriaxialCurves",
@@ -299,7 +300,7 @@ def shear(
     record_strain = settings.record_interval(p_c, effective_modulus_pa)
     chunks_per_record = max(1, round(record_strain / strain_per_chunk))
     smoothing = max(1, round(settings.smoothing_strain / (chunks_per_record * strain_per_chunk)))
-    watch = _PeakWatch(smoothing, settings)
+    watch = PeakWatch(smoothing, settings)
     offset = np.zeros(6)
     records: dict[str, list[float]] = {name: [] for name in _CURVE_FIELDS}
     _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho)
@@ -373,7 +374,7 @@ def _record(sim, records, p_c, lo0, hi0, strain_rate, d_mean, rho) -> None:
         records[name].append(value if isinstance(value, list) else float(value))
 
 
-class _PeakWatch:
+class PeakWatch:
     """Decides when a test is past its peak, one record at a time (O(1) a record).
 
     Past the peak: the trailing mean of the deviator over ``window`` records has fallen by

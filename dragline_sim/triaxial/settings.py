@@ -69,11 +69,14 @@ class TriaxialSettings:
         inertial_number: the inertial number the axial strain rate is chosen for at p_c,
             strain_rate = I sqrt(p_c / rho) / d_mean (d_mean the number-mean diameter); the
             measured I (with the current mean stress, about p_c or more) is reported and
-            stays at or below it. 2.5e-4, four times below the quasi-static limit 1e-3:
-            measured on one specimen (1,000 balls, E* = 2.82 GPa, mu = 0.87, 1 MPa), the
-            peak deviator read 1.74, 1.69, 1.82 MPa at I = 1.25e-4, 2.5e-4, 5e-4 and about
-            2.3 MPa at 9e-4 (an earlier packing protocol): the rate effect is inside the
-            seed-to-seed scatter (+-7 %) at 2.5e-4 and halving I doubles the cost.
+            stays at or below it. 5e-4, two times below the quasi-static limit 1e-3, and
+            half the cost of the earlier 2.5e-4: `bench/triaxial_protocol.py` (two points
+            of the earth-material range, two seeds, three pressures) measured against 2.5e-4
+            (with the earlier post-peak stop) E_ym -3.1 % (-0.9 % soft, -5 % stiff), nu
+            +1.1 % and mu_f +0.1 % (means), against a seed-to-seed scatter of 2.1 %, 4.6 %
+            and 3.6 %, at 0.52 of the steps. Earlier, on one specimen (E* = 2.82 GPa,
+            mu = 0.87, 1 MPa), the peak deviator read 1.74, 1.69, 1.82 MPa at I = 1.25e-4,
+            2.5e-4, 5e-4 and about 2.3 MPa at 9e-4.
         strain_rate_per_s: an explicit axial strain rate (1/s) in place of the one from
             ``inertial_number``; ``None`` to use that.
         max_axial_strain: the test stops here at the latest, and a specimen still hardening
@@ -88,7 +91,10 @@ class TriaxialSettings:
             micro-parameters); 0.15 lifts it above 0.87 at every pressure.
         post_peak_drop, post_peak_strain: the test stops earlier, once the (smoothed)
             deviator has fallen by ``post_peak_drop`` (a fraction) below its peak *and* the
-            axial strain is at least ``post_peak_strain`` beyond the peak's.
+            axial strain is at least ``post_peak_strain`` beyond the peak's. 0.05 and 0.01:
+            the 12 tests of `bench/triaxial_protocol.py`, run to the earlier 0.02 and cut
+            where 0.01 would have stopped them, read the same properties to the last digit
+            (the peak was behind them each time).
         record_strain_interval, record_elastic_fraction: axial strain between records: the
             smaller of ``record_strain_interval`` (5e-5) and ``record_elastic_fraction`` (0.1)
             times p_c / E*. The thesis recorded every 0.1 mm (1.3e-3 strain); the elastic
@@ -143,11 +149,11 @@ class TriaxialSettings:
     particle_density_kg_per_m3: float = 2650.0
     packing_friction: float = 0.0
 
-    inertial_number: float = 2.5e-4
+    inertial_number: float = 5e-4
     strain_rate_per_s: float | None = None
     max_axial_strain: float = 0.15
     post_peak_drop: float = 0.05
-    post_peak_strain: float = 0.02
+    post_peak_strain: float = 0.01
     record_strain_interval: float = 5e-5
     record_elastic_fraction: float = 0.1
     time_step_safety: float = 0.2

@@ -416,3 +416,35 @@ def test_safety_threshold_is_the_highest_meeting_the_rate_by_hand():
     point = operating_point(truths, found, 0.3)
     assert point["detection_rate"] == pytest.approx(0.75)
     assert point["precision"] == pytest.approx(0.75) and point["recall"] == pytest.approx(0.75)
+    assert point["objects"] == 4 and point["undetected"] == 1
+
+
+def test_detection_rate_lower_bound_is_wilsons_by_hand():
+    """Wilson's score bound (p + z^2/2n - z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n), z = 1.645
+    for one-sided 95 %: 990 of 1000 -> 0.9833; it rises towards the rate as n grows."""
+    from dragline_perception.training.evaluate import detection_rate_lower_bound
+
+    z, n, p = 1.6448536269514722, 1000, 0.99
+    by_hand = (p + z * z / (2 * n) - z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / (
+        1 + z * z / n
+    )
+    assert detection_rate_lower_bound(990, 1000, 0.95) == pytest.approx(by_hand, rel=1e-9)
+    assert by_hand == pytest.approx(0.9833, abs=1e-4)
+    assert detection_rate_lower_bound(9900, 10000, 0.95) > by_hand
+
+
+def test_safety_threshold_with_confidence_needs_a_margin():
+    """200 objects found at scores 0.9 (198 of them) and 0.3 (2): the bare rate is 100 % up
+    to 0.3 and 99 % above it, so the bare 99 % rule picks 0.5 (the grid's top); with 95 %
+    confidence 198/200 (lower bound 0.97) misses, and 200/200 (lower bound 0.987) misses
+    too, so no threshold qualifies; with a 97.5 % target 0.3 does (200/200), 0.5 does not."""
+    from dragline_perception.training.evaluate import safety_threshold
+
+    boxes = [[10 * (k % 20), 10 * (k // 20), 10 * (k % 20) + 8, 10 * (k // 20) + 8]
+             for k in range(200)]  # disjoint 8 px boxes filling the 200 x 100 image
+    scores = [0.9] * 198 + [0.3] * 2
+    truths = [gt(boxes, [DOZER] * 200)]
+    found = [det(boxes, scores, [DOZER] * 200)]
+    assert safety_threshold(truths, found, target=0.99) == pytest.approx(0.5)
+    assert safety_threshold(truths, found, target=0.99, confidence=0.95) is None
+    assert safety_threshold(truths, found, target=0.975, confidence=0.95) == pytest.approx(0.3)

@@ -330,6 +330,12 @@ def test_compressed_images_joint_state_tilts_camera_info_and_debug_image(
         for obj in objects:
             assert obj["left_angle_rad"] + obj["right_angle_rad"] == pytest.approx(2.5)
         assert any(abs(obj["left_angle_rad"] - 1.3) > 1e-3 for obj in objects)
+    # the diagnostics timer may not have published since the first pair (a loaded machine)
+    def reported() -> bool:
+        status = rig.last_status().get("pipeline")
+        return status is not None and "tilt_source.left" in helpers.values(status)
+
+    assert helpers.spin_until(node.executor, reported)
     status = helpers.values(rig.last_status()["pipeline"])
     assert status["tilt_source.left"] == "topic" and status["bad_frames"] == "0"
 
