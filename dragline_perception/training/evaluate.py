@@ -105,6 +105,8 @@ def detection_rate_lower_bound(detected: int, objects: int, confidence: float) -
     c)."""
     from scipy.stats import binomtest
 
+    if not 0.5 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0.5, 1) (one-sided), got {confidence}")
     if objects == 0:
         return float("nan")
     level = 2.0 * confidence - 1.0
