@@ -189,18 +189,15 @@ class Simulation:
 
     def _apply_servos(self) -> None:
         """Set each servo plane's velocity from the force the particles now exert on it:
-        :func:`~dragline_sim.dem.boundaries.servo_velocity` for all servo planes at once (it
-        runs every step, where a Python loop over the planes cost a sixth of a small
-        specimen's step)."""
-        k = self._servo_planes
-        if not len(k):
+        :func:`~dragline_sim.dem.boundaries.servo_velocity` for all servo planes at once, in
+        one compiled pass (:func:`forces.servo_plane_velocities`; it runs every step)."""
+        if not len(self._servo_planes):
             return
-        force, _moment = self._body_resultants()
-        normal = self.plane_normal[k]
-        pushed = -(force[k] * normal).sum(axis=1)
-        cap = self._servo_max_speed[k]
-        speed = np.clip(self._servo_gain[k] * (self.plane_servo_force[k] - pushed), -cap, cap)
-        self.plane_velocity[k] = speed[:, None] * normal
+        forces.servo_plane_velocities(
+            self.slot_body, self.slot_force, self._servo_planes, self.plane_normal,
+            self.plane_servo_force, self._servo_gain, self._servo_max_speed,
+            self.plane_velocity,
+        )  # fmt: skip
 
     def _prepare_meshes(self) -> None:
         """Concatenate meshes into global vertex/face/edge arrays for the facet kernel."""
@@ -319,21 +316,15 @@ class Simulation:
         loads the springs (default: the time step; 0 at construction)."""
         dt = self.dt if dt is None else dt
         forces.pair_forces(
-            self.position, self.velocity, self.spin, self.radius, self.mass, self.row_start,
-            self.pair_j, self._pair_slot, self.history, self._ball_params, dt, self._pair_force,
-            self._pair_torque_j, self.force, self.torque, self.slip_work,
-            self.dashpot_work,
+            self.position, self.velocity, self.spin, self.radius, self.mass, self.inertia,
+            self.row_start, self.pair_j, self._pair_slot, self.history, self.rolling,
+            self._ball_params, dt, self._pair_force, self._pair_torque_j, self.force,
+            self.torque, self.slip_work, self.dashpot_work,
         )  # fmt: skip
         if self.ball_model.has_cohesion:
             forces.pair_cohesion(
                 self.position, self.radius, self.row_start, self.pair_j, self._pair_slot,
                 self.history, self._ball_params, self._pair_force, self.force,
-            )  # fmt: skip
-        if self.ball_model.has_rolling_resistance:
-            forces.pair_rolling_resistance(
-                self.position, self.spin, self.radius, self.mass, self.inertia, self.row_start,
-                self.pair_j, self._pair_slot, self.history, self.rolling, self._ball_params, dt,
-                self._pair_torque_j, self.torque, self.slip_work, self.dashpot_work,
             )  # fmt: skip
         if len(self.plane_point) or len(self._faces):
             errors = forces.facet_forces(
@@ -430,12 +421,12 @@ class Simulation:
         """After the drift: move the boundaries, rebuild the lists if needed, compute forces."""
         dt = self.dt
         self.time += dt
-        if len(self.plane_point):
-            self.plane_point += self.plane_velocity * dt
         rebuild = moved2 > (0.5 * self.skin) ** 2
         if len(self.plane_point):
-            shift = self.plane_point - self.plane_point_at_build
-            plane_moved = np.abs(np.einsum("ij,ij->i", shift, self.plane_normal)).max()
+            plane_moved = integrate.drift_planes(
+                self.plane_point, self.plane_velocity, self.plane_normal,
+                self.plane_point_at_build, dt,
+            )  # fmt: skip
             rebuild = rebuild or plane_moved > 0.5 * self.skin
         if self.meshes:
             self._update_meshes()

@@ -45,6 +45,30 @@ NEAR_MARGIN = 0.1  # a facet within 0.1 R of a ball keeps a slot, so eq. 3.11 se
 SAME_POINT = 1e-6  # closest points closer than this times R are one contact
 
 
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def _rolling_row_loaded(rolling, p) -> bool:
+    """Whether row p of the rolling histories holds a spring or dashpot moment."""
+    return (
+        rolling[p, R_SPRING] != 0.0
+        or rolling[p, R_SPRING + 1] != 0.0
+        or rolling[p, R_SPRING + 2] != 0.0
+        or rolling[p, R_DASHPOT] != 0.0
+        or rolling[p, R_DASHPOT + 1] != 0.0
+        or rolling[p, R_DASHPOT + 2] != 0.0
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract", "arcp", "nsz"})
+def _release_rolling(params, rolling, p, ri, rj, dt) -> float:
+    """Clear the rolling row of a pair that parted; returns the energy its spring held (J),
+    booked as slip work (:func:`~dragline_sim.dem.contact.rolling_resistance`, apart)."""
+    kn, _ = contact_stiffness(params, ri, rj)
+    _, _, _, released, _ = rolling_resistance(
+        0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, kn, ri * rj / (ri + rj), 1.0, params, rolling, p, dt
+    )
+    return released
+
+
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
 def pair_forces(
     position,
@@ -52,10 +76,12 @@ def pair_forces(
     spin,
     radius,
     mass,
+    inertia,
     row_start,
     pair_j,
     pair_slot,
     history,
+    rolling,
     params,
     dt,
     pair_force,
@@ -72,15 +98,28 @@ def pair_forces(
     pair_torque_j (P, 3) at row ``pair_slot[p]``, the pair's place in j's column list, so that
     :func:`gather_pair_forces` reads each particle's share contiguously. Adds to
     slip_work/dashpot_work (N,) (J).
+
+    With rolling resistance in the model (``params``' rolling friction > 0; rolling (P,
+    N_ROLLING) follows the pair list like the contact history, inertia (N,) kg m^2), each pair
+    in contact also gets the moment of :func:`~dragline_sim.dem.contact.rolling_resistance`
+    from its new normal force: on i in torque, minus it on j in pair_torque_j, its plastic
+    and dashpot work added to slip_work and dashpot_work after the pair's own. (This was a
+    second pass over the pairs; in the same pass it costs no second reading of the geometry.
+    The sums keep the order of the two passes, so results are the same.)
     """
     n = position.shape[0]
     constants = params_tuple(params)
+    with_rolling = params[P_ROLLING_FRICTION] > 0.0
     for i in prange(n):
         ri = radius[i]
         e_slip = 0.0
         e_dashpot = 0.0
+        e_plastic = 0.0  # rolling: kept apart, to add in the order of the former second pass
+        e_rolling_dashpot = 0.0
         fix, fiy, fiz = 0.0, 0.0, 0.0
         tix, tiy, tiz = 0.0, 0.0, 0.0
+        mix, miy, miz = 0.0, 0.0, 0.0
+        inertia_i = inertia[i] + mass[i] * ri * ri  # about the contact point
         for p in range(row_start[i], row_start[i + 1]):
             j = pair_j[p]
             dx = position[j, 0] - position[i, 0]
@@ -95,6 +134,8 @@ def pair_forces(
                 # Keep the gap for eq. 3.11 without a square root: (d^2 - S^2) / 2S equals
                 # d - S to first order in the gap (relative error gap / 2S).
                 history[p, H_OVERLAP] = -(d2 - reach * reach) / (2.0 * reach)
+                if with_rolling and _rolling_row_loaded(rolling, p):
+                    e_plastic += _release_rolling(params, rolling, p, ri, rj, dt)
                 continue
             dist = math.sqrt(d2)
             overlap = reach - dist
@@ -121,6 +162,8 @@ def pair_forces(
                 for d in range(3):
                     pair_force[c, d] = 0.0
                     pair_torque_j[c, d] = 0.0
+                if with_rolling and _rolling_row_loaded(rolling, p):
+                    e_plastic += _release_rolling(params, rolling, p, ri, rj, dt)
                 continue
             nx, ny, nz = dx / dist, dy / dist, dz / dist
             li = ri - 0.5 * overlap  # lever arms from each centre to the contact point
@@ -168,6 +211,38 @@ def pair_forces(
             pair_torque_j[c, 2] = lj * cz
             e_slip += slip
             e_dashpot += dashpot
+            if with_rolling:
+                fn = linear_normal_force(params, history, p, ri, rj)
+                if not fn > 0.0:
+                    if _rolling_row_loaded(rolling, p):
+                        e_plastic += _release_rolling(params, rolling, p, ri, rj, dt)
+                    continue
+                kn, _ = contact_stiffness(params, ri, rj)
+                inertia_j = inertia[j] + mass[j] * rj * rj
+                mx, my, mz, plastic, rolling_dashpot = rolling_resistance(
+                    fn,
+                    nx,
+                    ny,
+                    nz,
+                    wi0 - wj0,
+                    wi1 - wj1,
+                    wi2 - wj2,
+                    kn,
+                    ri * rj / (ri + rj),
+                    inertia_i * inertia_j / (inertia_i + inertia_j),
+                    params,
+                    rolling,
+                    p,
+                    dt,
+                )
+                mix += mx
+                miy += my
+                miz += mz
+                pair_torque_j[c, 0] -= mx
+                pair_torque_j[c, 1] -= my
+                pair_torque_j[c, 2] -= mz
+                e_plastic += plastic
+                e_rolling_dashpot += rolling_dashpot
         force[i, 0] = fix
         force[i, 1] = fiy
         force[i, 2] = fiz
@@ -176,96 +251,12 @@ def pair_forces(
         torque[i, 2] = tiz
         slip_work[i] += e_slip
         dashpot_work[i] += e_dashpot
-
-
-@njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
-def pair_rolling_resistance(
-    position,
-    spin,
-    radius,
-    mass,
-    inertia,
-    row_start,
-    pair_j,
-    pair_slot,
-    history,
-    rolling,
-    params,
-    dt,
-    pair_torque_j,
-    torque,
-    slip_work,
-    dashpot_work,
-):
-    """Rolling resistance (:func:`~dragline_sim.dem.contact.rolling_resistance`) of the
-    ball-ball pairs, after :func:`pair_forces` and before the j-side shares are gathered: adds
-    each pair's moment to torque (N, 3) of i and minus it to pair_torque_j (P, 3) of j, and its
-    plastic and dashpot work to slip_work/dashpot_work (N,). rolling (P, N_ROLLING) follows the
-    pair list like the contact history. Run only for a model with rolling_friction > 0."""
-    n = position.shape[0]
-    for i in prange(n):
-        ri = radius[i]
-        inertia_i = inertia[i] + mass[i] * ri * ri  # about the contact point
-        e_plastic = 0.0
-        e_dashpot = 0.0
-        tix, tiy, tiz = 0.0, 0.0, 0.0
-        for p in range(row_start[i], row_start[i + 1]):
-            j = pair_j[p]
-            rj = radius[j]
-            fn = linear_normal_force(params, history, p, ri, rj)
-            if not fn > 0.0:
-                if (
-                    rolling[p, R_SPRING] != 0.0
-                    or rolling[p, R_SPRING + 1] != 0.0
-                    or rolling[p, R_SPRING + 2] != 0.0
-                    or rolling[p, R_DASHPOT] != 0.0
-                    or rolling[p, R_DASHPOT + 1] != 0.0
-                    or rolling[p, R_DASHPOT + 2] != 0.0
-                ):  # the pair just parted: clear its row, book what the spring held
-                    kn, _ = contact_stiffness(params, ri, rj)
-                    _, _, _, released, _ = rolling_resistance(
-                        0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, kn, ri * rj / (ri + rj), 1.0,
-                        params, rolling, p, dt,
-                    )  # fmt: skip
-                    e_plastic += released
-                continue
-            dx = position[j, 0] - position[i, 0]
-            dy = position[j, 1] - position[i, 1]
-            dz = position[j, 2] - position[i, 2]
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            nx, ny, nz = dx / dist, dy / dist, dz / dist
-            kn, _ = contact_stiffness(params, ri, rj)
-            inertia_j = inertia[j] + mass[j] * rj * rj
-            mx, my, mz, plastic, dashpot = rolling_resistance(
-                fn,
-                nx,
-                ny,
-                nz,
-                spin[i, 0] - spin[j, 0],
-                spin[i, 1] - spin[j, 1],
-                spin[i, 2] - spin[j, 2],
-                kn,
-                ri * rj / (ri + rj),
-                inertia_i * inertia_j / (inertia_i + inertia_j),
-                params,
-                rolling,
-                p,
-                dt,
-            )
-            tix += mx
-            tiy += my
-            tiz += mz
-            c = pair_slot[p]
-            pair_torque_j[c, 0] -= mx
-            pair_torque_j[c, 1] -= my
-            pair_torque_j[c, 2] -= mz
-            e_plastic += plastic
-            e_dashpot += dashpot
-        torque[i, 0] += tix
-        torque[i, 1] += tiy
-        torque[i, 2] += tiz
-        slip_work[i] += e_plastic
-        dashpot_work[i] += e_dashpot
+        if with_rolling:
+            torque[i, 0] += mix
+            torque[i, 1] += miy
+            torque[i, 2] += miz
+            slip_work[i] += e_plastic
+            dashpot_work[i] += e_rolling_dashpot
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"contract", "arcp", "nsz"})
@@ -724,6 +715,41 @@ def body_resultants(slot_body, slot_force, slot_point, reference, n_bodies):
             out_moment[b, 1] += rz * fx - rx * fz
             out_moment[b, 2] += rx * fy - ry * fx
     return out_force, out_moment
+
+
+@njit(cache=True)
+def servo_plane_velocities(slot_body, slot_force, servo_planes, plane_normal, servo_force,
+                           gain, max_speed, plane_velocity):  # fmt: skip
+    """Set plane_velocity (W, 3) of each plane in servo_planes (K,) from the force the balls
+    exert on it: speed = clip(gain (target - pushed), -cap, cap) along its normal, pushed the
+    force against the normal (:func:`~dragline_sim.dem.boundaries.servo_velocity`, per plane).
+    servo_force, gain, max_speed (W,): target (N), gain (m/s/N) and cap (m/s) of every plane.
+
+    The forces are summed over the slots in the order :func:`body_resultants` uses, so a plane
+    gets the same velocity as from its resultant; one compiled pass in place of the resultants'
+    arrays and the numpy arithmetic of each step (a sixth of a small specimen's step).
+    """
+    n_planes = plane_normal.shape[0]
+    total = np.zeros((n_planes, 3))
+    n, s = slot_body.shape
+    for i in range(n):
+        for k in range(s):
+            b = slot_body[i, k]
+            if b < 0 or b >= n_planes:
+                continue
+            total[b, 0] += slot_force[i, k, 0]
+            total[b, 1] += slot_force[i, k, 1]
+            total[b, 2] += slot_force[i, k, 2]
+    for w in servo_planes:
+        pushed = -(
+            total[w, 0] * plane_normal[w, 0]
+            + total[w, 1] * plane_normal[w, 1]
+            + total[w, 2] * plane_normal[w, 2]
+        )
+        cap = max_speed[w]
+        speed = min(max(gain[w] * (servo_force[w] - pushed), -cap), cap)
+        for d in range(3):
+            plane_velocity[w, d] = speed * plane_normal[w, d]
 
 
 @njit(cache=True, inline="always")

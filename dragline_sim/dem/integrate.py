@@ -128,3 +128,18 @@ def critical_time_step(mass, radius, ball_stiffness, wall_stiffness) -> float:
     """
     k = np.maximum(ball_stiffness, wall_stiffness)
     return float(np.min(np.sqrt(mass / k))) if len(mass) else math.inf
+
+
+@njit(cache=True, error_model="numpy")
+def drift_planes(plane_point, plane_velocity, plane_normal, plane_point_at_build, dt):
+    """Move each plane's point by its velocity times dt (plane_point (W, 3) m, in place);
+    returns the largest distance (m) a plane has moved along its normal since the rebuild.
+    One compiled call in place of the few numpy operations of each step it replaces."""
+    largest = 0.0
+    for w in range(plane_point.shape[0]):
+        along = 0.0
+        for d in range(3):
+            plane_point[w, d] += plane_velocity[w, d] * dt
+            along += (plane_point[w, d] - plane_point_at_build[w, d]) * plane_normal[w, d]
+        largest = max(largest, abs(along))
+    return largest
