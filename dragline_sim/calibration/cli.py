@@ -81,6 +81,14 @@ def _parser() -> argparse.ArgumentParser:
         "generate", help="run (or resume) a stage of virtual triaxial tests (thesis 3.2.3)"
     )
     generate.add_argument("--stage", type=int, default=1, help="1: wide cube; 2+: refined")
+    generate.add_argument(
+        "--design",
+        choices=("targeted", "box"),
+        default="targeted",
+        help="stages 2+: points aimed at earth-material properties through a surrogate of "
+        "the earlier stages (default; plan saved beside --results), or a Latin hypercube "
+        "in the box of the earlier earth-like points (the thesis's way)",
+    )
     generate.add_argument("--points", type=int, default=170, help="parameter points (3 tests each)")
     generate.add_argument(
         "--results",
@@ -204,18 +212,36 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration import generate
             from dragline_sim.sweep import load_results, run_sweep
 
-            if args.stage == 1:
-                box = generate.Box(generate.STAGE_ONE)
+            if args.stage < 1:
+                raise ConfigError(f"--stage must be 1 or more, got {args.stage}")
+            earlier = [
+                r for r in load_results(args.results)
+                if generate.stage_of(r["key"]) < args.stage
+            ]  # fmt: skip
+            if args.stage > 1 and args.design == "targeted":
+                from dragline_sim.calibration import targeting
+
+                path = targeting.plan_path(args.results, args.stage)
+                plan, made = targeting.load_or_make_plan(
+                    path, generate.point_samples(earlier), args.points, args.stage, args.seed
+                )
+                print(
+                    f"stage {args.stage}: {args.points} points aimed at earth-material "
+                    f"properties, plan {'written to' if made else 'read from'} {path} "
+                    f"(surrogate of {plan['fitted_points']} earlier points, cross-validated "
+                    f"RMSE {plan['cv_rmse']})"
+                )
+                tasks = generate.planned_tasks(plan, particle_count=args.particles)
             else:
-                earlier = [
-                    r for r in load_results(args.results)
-                    if not r["key"].startswith(f"stage{args.stage}-")
-                ]  # fmt: skip
-                box = generate.refined_box(earlier)
-            print(f"stage {args.stage}: {args.points} points in {box.ranges}")
-            tasks = generate.stage_tasks(
-                args.stage, args.points, box, args.seed, particle_count=args.particles
-            )
+                box = (
+                    generate.Box(generate.STAGE_ONE)
+                    if args.stage == 1
+                    else generate.refined_box(earlier)
+                )
+                print(f"stage {args.stage}: {args.points} points in {box.ranges}")
+                tasks = generate.stage_tasks(
+                    args.stage, args.points, box, args.seed, particle_count=args.particles
+                )
             Path(args.results).parent.mkdir(parents=True, exist_ok=True)
             records = run_sweep(
                 generate.run_calibration_point, tasks, args.results, scheduler=args.scheduler,

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,6 +93,33 @@ def stage_tasks(stage: int, count: int, box: Box, seed: int = 0, **settings) -> 
         )
         for i, p in enumerate(points)
     ]
+
+
+def planned_tasks(plan: dict, **settings) -> list[Task]:
+    """The tasks of a targeted stage's plan (:mod:`dragline_sim.calibration.targeting`), keyed
+    as :func:`stage_tasks` keys a stage."""
+    stage = int(plan["stage"])
+    return [
+        Task(
+            f"stage{stage}-{i:04d}",
+            {
+                "effective_modulus_pa": p["effective_modulus"],
+                "friction": p["friction"],
+                "stiffness_ratio": p["stiffness_ratio"],
+                "rolling_friction": p["rolling_friction"],
+                "pressures_pa": list(PRESSURES_PA),
+                "seed": i,
+                **settings,
+            },
+        )
+        for i, p in enumerate(plan["points"])
+    ]
+
+
+def stage_of(key: str) -> int:
+    """The stage number of a task key (``stage2-0013`` -> 2); 0 for a key of no stage."""
+    match = re.fullmatch(r"stage(\d+)-\d+", key)
+    return int(match.group(1)) if match else 0
 
 
 def run_calibration_point(**params) -> dict:
