@@ -19,6 +19,7 @@ table (one row per test) with its provenance.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -126,12 +127,22 @@ def run_calibration_point(**params) -> dict:
     """The sweep's task: :func:`run_triaxial_point` with the code version that ran it added to
     its result (not to the task's parameters, so that a resumed sweep on newer code still
     recognises its finished points)."""
-    from dragline_sim.calibration.calibrator import code_version
     from dragline_sim.triaxial.experiment import run_triaxial_point
 
+    version = _loaded_code_version()
     result = run_triaxial_point(**params)
-    result["code_version"] = code_version()
+    result["code_version"] = version
     return result
+
+
+@functools.cache
+def _loaded_code_version() -> str:
+    """The checkout's version when this process first ran a point, which is when it imported
+    the lab's code: a worker keeps running that code after the checkout moves on (reading the
+    version at each point's end labelled such points with later commits)."""
+    from dragline_sim.calibration.calibrator import code_version
+
+    return code_version()
 
 
 def is_earth_material(test: dict) -> bool:
