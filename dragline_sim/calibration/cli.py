@@ -80,7 +80,12 @@ def _parser() -> argparse.ArgumentParser:
     generate = sub.add_parser(
         "generate", help="run (or resume) a stage of virtual triaxial tests (thesis 3.2.3)"
     )
-    generate.add_argument("--stage", type=int, default=1, help="1: wide cube; 2+: refined")
+    generate.add_argument(
+        "--stage",
+        type=int,
+        default=1,
+        help="1: the wide cube; 2+: later stages, planned from the points of the earlier ones",
+    )
     generate.add_argument(
         "--design",
         choices=("targeted", "box"),

@@ -137,9 +137,11 @@ def run_calibration_point(**params) -> dict:
 
 @functools.cache
 def _loaded_code_version() -> str:
-    """The checkout's version when this process first ran a point, which is when it imported
-    the lab's code: a worker keeps running that code after the checkout moves on (reading the
-    version at each point's end labelled such points with later commits)."""
+    """The checkout's version when this process first ran a point. A fresh worker process
+    (the local pool's) imports the lab's code then, and keeps running it after the checkout
+    moves on; reading the version at each point's end labelled such points with later
+    commits. (A long-lived Dask worker that imported the lab earlier, for another sweep,
+    runs that older code and still reports the later version.)"""
     from dragline_sim.calibration.calibrator import code_version
 
     return code_version()

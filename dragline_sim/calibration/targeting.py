@@ -16,8 +16,12 @@ each point instead:
 2. **Candidates**: a Latin hypercube of micro-parameter points in the stage-one cube (the
    surrogate's data; outside it the surrogate would extrapolate), their properties predicted.
 3. **Targets**: a Latin hypercube over the earth-material box of properties (ln E_ym, nu,
-   mu_f; thesis 3.2.3), cut to the range the candidates reach. Each target, in turn, takes
-   the unused candidate nearest to it in property space (scaled by the box's widths).
+   mu_f; thesis 3.2.3), cut to the range of the candidates predicted inside it. Each target,
+   in turn, takes the unused one of those candidates nearest to it in property space (scaled
+   by the box's widths); a target in a corner no material reaches takes the nearest that is
+   reached, so the points gather along the edge of what the cube can give. The resilient
+   modulus, which the earth-material pruning also bounds, is not targeted apart: this lab
+   gives it within a few per cent of E_ym.
 
 The points so chosen spread over the properties a formation can have, where the calibration
 model will be asked; the dataset keeps its stage-one points for the rest of the cube.
@@ -128,10 +132,15 @@ class ForwardSurrogate:
 
 
 def _samples_arrays(samples: Sequence[tuple[dict, dict]]) -> tuple[np.ndarray, np.ndarray]:
+    """Finite samples as arrays, sorted by their micro-parameters: a results file lists points
+    in the order they finished, which differs between runs with several workers, and the
+    folds and the fit must not."""
     x = np.array([[p[name] for name in PARAMETERS] for p, _ in samples], dtype=float)
     y = np.array([[q[name] for name in PROPERTIES] for _, q in samples], dtype=float)
     keep = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(y), axis=1) & (y[:, 0] > 0)
-    return x[keep], y[keep]
+    x, y = x[keep], y[keep]
+    order = np.lexsort(x.T[::-1])
+    return x[order], y[order]
 
 
 def fit_forward_surrogate(samples: Sequence[tuple[dict, dict]], seed: int = 0) -> ForwardSurrogate:
@@ -209,10 +218,8 @@ def targeted_plan(
             f"the surrogate predicts earth-material properties for only {int(inside.sum())} of "
             f"{candidates} candidates, fewer than the {count} points asked for"
         )
-    reach = np.column_stack([space[inside].min(axis=0), space[inside].max(axis=0)])
-    box = np.column_stack(
-        [np.maximum(earth[:, 0], reach[:, 0]), np.minimum(earth[:, 1], reach[:, 1])]
-    )
+    # the candidates inside lie in the earth box, so their range is the box cut to the reach
+    box = np.column_stack([space[inside].min(axis=0), space[inside].max(axis=0)])
     width = box[:, 1] - box[:, 0]
     width[width <= 0] = 1.0
     targets = box[:, 0] + qmc.LatinHypercube(
@@ -288,6 +295,8 @@ def load_or_make_plan(
             plan = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise ConfigError(f"{path}: not a readable stage plan ({exc})") from exc
+        if not isinstance(plan, dict) or not isinstance(plan.get("points"), list):
+            raise ConfigError(f"{path}: not a readable stage plan (no list of points)")
         asked = {"version": PLAN_VERSION, "stage": stage, "seed": seed, "count": count}
         found = {name: plan.get(name) for name in asked}
         if found != asked:

@@ -9,7 +9,6 @@ earth-material ranges of thesis 3.2.3.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -70,19 +69,39 @@ def test_the_plan_lands_on_earth_materials_and_spreads_over_them() -> None:
     ue, un, uf = _true_properties([p for p, _ in uniform])
     assert np.mean(_earth_like(ue, un, uf)) < 0.75
     assert np.mean(_earth_like(e, n, f)) >= 0.95
-    # log-uniform targets over E_ym 0.033-10 GPa: each decade-wide third holds a share
-    edges = np.linspace(math.log(plan["earth_box"]["youngs_modulus_pa"][0]), math.log(1e10), 4)
-    counts = np.histogram(np.log(e), bins=edges)[0]
-    assert counts.min() >= 0.2 * len(e)
+    # Latin-hypercube targets over the reached box: each third of every property's range
+    # (E_ym in its logarithm) holds a fair share of the points
+    box = plan["earth_box"]
+    for values, (low, high) in (
+        (np.log(e), np.log(box["youngs_modulus_pa"])),
+        (n, box["poisson_ratio"]),
+        (f, box["friction_coefficient"]),
+    ):
+        counts = np.histogram(values, bins=np.linspace(low, high, 4))[0]
+        assert counts.min() >= 0.15 * len(e), counts
+    # each point is near its own target (not just any earth-like candidate): the median
+    # distance, in widths of the box, is a small part of the box
+    targets = np.array([[t[name] for name in targeting.PROPERTIES] for t in plan["targets"]])
+    truth = np.column_stack([np.log(e), n, f])
+    targets[:, 0] = np.log(targets[:, 0])
+    widths = np.array([np.log(box["youngs_modulus_pa"][1] / box["youngs_modulus_pa"][0]),
+                       np.diff(box["poisson_ratio"])[0],
+                       np.diff(box["friction_coefficient"])[0]])  # fmt: skip
+    distance = np.linalg.norm((truth - targets) / widths, axis=1)
+    assert np.median(distance) < 0.1
     # the surrogate is near the law: 5-fold cross-validated errors
     assert plan["cv_rmse"]["ln_youngs_modulus"] < 0.1
     assert plan["cv_rmse"]["poisson_ratio"] < 0.02
     assert plan["fitted_points"] == 120
     assert len({json.dumps(p, sort_keys=True) for p in plan["points"]}) == 60  # no repeats
-    for p in plan["points"]:
-        for name in targeting.PARAMETERS:
-            low, high, _ = targeting._cube()[name]
-            assert low * (1 - 1e-6) <= p[name] <= high * (1 + 1e-6)
+
+
+def test_the_plan_does_not_depend_on_the_order_points_finished() -> None:
+    """Several workers finish points in another order each run; a re-made plan is the same."""
+    samples = _samples(80)
+    shuffled = [samples[i] for i in np.random.default_rng(5).permutation(len(samples))]
+    first = targeting.targeted_plan(samples, count=20, stage=2, candidates=3000)
+    assert targeting.targeted_plan(shuffled, count=20, stage=2, candidates=3000) == first
 
 
 def test_a_plan_is_read_back_on_resume_and_guards_its_count(tmp_path) -> None:
@@ -99,6 +118,11 @@ def test_a_plan_is_read_back_on_resume_and_guards_its_count(tmp_path) -> None:
     assert tasks[3].params["seed"] == 3 and tasks[3].params["particle_count"] == 300
     with pytest.raises(ConfigError, match="keep the plan's count"):
         targeting.load_or_make_plan(path, _samples(60), 13, 2)
+    with pytest.raises(ConfigError, match="keep the plan's count"):
+        targeting.load_or_make_plan(path, _samples(60), 12, 2, seed=1)
+    path.write_text("[1, 2]")
+    with pytest.raises(ConfigError, match="not a readable stage plan"):
+        targeting.load_or_make_plan(path, _samples(60), 12, 2)
     path.write_text("{not json")
     with pytest.raises(ConfigError, match="not a readable stage plan"):
         targeting.load_or_make_plan(path, _samples(60), 12, 2)
@@ -118,7 +142,9 @@ def test_stage_of_a_key() -> None:
 def test_generate_stage_two_plans_from_stage_one_and_runs_the_plan(tmp_path) -> None:
     """The CLI end to end: stage-one records (analytic properties) in a results file, then
     ``generate --stage 2`` writes the plan, runs its one point in the real lab (300 spheres)
-    and appends it; the plan ignores the stage-two record on a rerun."""
+    and appends it; a rerun reads the plan back and runs nothing; with the plan removed, the
+    plan is made again from the stage-one records alone (not the stage-two point now in the
+    file), and so it is the same and the finished point is recognised."""
     results = tmp_path / "results.jsonl"
     with results.open("w") as out:
         for i, (p, q) in enumerate(_samples(40)):
@@ -150,4 +176,8 @@ def test_generate_stage_two_plans_from_stage_one_and_runs_the_plan(tmp_path) -> 
     assert stage_two["result"] and len(stage_two["result"]["tests"]) == 3
     assert stage_two["params"]["friction"] == plan["points"][0]["friction"]
     assert calibrate_main(argv) == 0  # resumes: nothing to run, the plan read back
+    assert len(load_results(results)) == 41
+    targeting.plan_path(results, 2).unlink()
+    assert calibrate_main(argv) == 0
+    assert json.loads(targeting.plan_path(results, 2).read_text()) == plan
     assert len(load_results(results)) == 41
