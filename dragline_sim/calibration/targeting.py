@@ -20,8 +20,8 @@ each point instead:
    in turn, takes the unused one of those candidates nearest to it in property space (scaled
    by the box's widths); a target in a corner no material reaches takes the nearest that is
    reached, so the points gather along the edge of what the cube can give. The resilient
-   modulus, which the earth-material pruning also bounds, is not targeted apart: this lab
-   gives it within a few per cent of E_ym.
+   modulus, which the earth-material pruning also bounds, is not targeted apart: in the 510
+   stage-one tests it differs from E_ym by a median 2.7 % (9.3 % at the 90th percentile).
 
 The points so chosen spread over the properties a formation can have, where the calibration
 model will be asked; the dataset keeps its stage-one points for the rest of the cube.
