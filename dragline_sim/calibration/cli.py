@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
             earlier = [
                 r for r in load_results(args.results)
                 if generate.stage_of(r["key"]) < args.stage
-            ]  # fmt: skip
+            ] if args.stage > 1 else []  # fmt: skip
             if args.stage > 1 and args.design == "targeted":
                 from dragline_sim.calibration import targeting
 
