@@ -26,6 +26,7 @@ from types import MappingProxyType
 import numpy as np
 from sklearn.model_selection import GroupKFold
 
+from dragline_sim.calibration.calibrator import LOG_TARGETS
 from dragline_sim.calibration.errors import CalibrationDataError
 from dragline_sim.calibration.features import FeatureMatrix, thesis_features
 from dragline_sim.calibration.models import (
@@ -239,7 +240,8 @@ def evaluate_appendix_b(
     """
     settings = settings or SearchSettings()
     x = appendix_b_features(table).values
-    groups = duplicate_groups(x)
+    truths = np.column_stack([table.column(true) for true, _, _ in APPENDIX_B_TARGETS.values()])
+    groups = duplicate_groups(x, truths)  # here the same 148 groups as by features alone
     if outer_folds is None:
         splits = [train_test_indices(groups, settings.test_fraction, settings.seed)]
         scheme = f"{1 - settings.test_fraction:.0%}/{settings.test_fraction:.0%} split"
@@ -251,7 +253,8 @@ def evaluate_appendix_b(
     actual, xgb_pred, poly_pred, params = {}, {}, {}, {}
     for target, (true, _, _) in APPENDIX_B_TARGETS.items():
         y = table.column(true)
-        fits = [fit_target(x, y, train, test, settings, groups) for train, test in splits]
+        log = target in LOG_TARGETS  # the same pipeline as our own dataset's
+        fits = [fit_target(x, y, train, test, settings, groups, log) for train, test in splits]
         actual[target] = np.concatenate([f.actual for f in fits])
         xgb_pred[target] = np.concatenate([f.xgboost_predicted for f in fits])
         poly_pred[target] = np.concatenate([f.polynomial_predicted for f in fits])

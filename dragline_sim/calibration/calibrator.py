@@ -2,8 +2,12 @@
 
 :func:`train_calibration_model` builds the ten thesis features of a triaxial dataset, holds out
 20 % of the rows and fits, per target (E*, mu and, beyond the thesis, which fixed k* = 1, k*),
-the tuned XGBoost regressor and the polynomial baseline (:mod:`.models`). E* is learnt in GPa,
-as in the thesis, so that Table 3.1's ``gamma`` keeps its scale; predictions come back in Pa.
+the tuned XGBoost regressor and the polynomial baseline (:mod:`.models`). E* is in GPa, as in
+the thesis; predictions come back in Pa. Beyond the thesis, XGBoost learns ln E*
+(:data:`LOG_TARGETS`): the sweep samples E* log-uniformly over three decades, and trees fitted
+to E* itself spend their splits on the stiff end, where the squared error is large, and are
+coarse where earth materials lie (``bench/calibration_targets.py`` prints the comparison).
+The polynomial baseline stays eq. 3.30 on E*.
 
 A saved model is a folder: one XGBoost JSON file per target (``<target>.xgboost.json``) and
 ``calibration_model.json`` with the feature names and units, the target units, the polynomial
@@ -59,6 +63,7 @@ __all__ = [
     "TARGET_MODEL_UNITS",
     "CalibrationModel",
     "CalibrationTraining",
+    "LOG_TARGETS",
     "code_version",
     "load_calibration_model",
     "save_calibration_model",
@@ -77,6 +82,10 @@ TARGET_MODEL_UNITS = MappingProxyType(
         "rolling_friction": ("1", 1.0),
     }
 )
+#: targets whose XGBoost regressor learns ln(target); mu, also sampled log-uniformly, is not
+#: among them: its properties barely depend on it, so its model is mostly a conditional mean,
+#: whose squared error the linear scale minimises (bench/calibration_targets.py)
+LOG_TARGETS = frozenset({"effective_modulus"})
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 
 
@@ -86,11 +95,13 @@ class CalibrationModel:
 
     Attributes:
         feature_names: the columns the regressors take (:mod:`.features`).
-        xgboost: the fitted regressor per target, in its model unit (:data:`TARGET_MODEL_UNITS`).
+        xgboost: the fitted trees per target, in its model unit (:data:`TARGET_MODEL_UNITS`);
+            for a target in ``log_targets`` they predict its logarithm.
         polynomial: the baseline per target, same units.
         metadata: what ``calibration_model.json`` records (metrics, parameters, versions).
         fixed: targets that did not vary in the training data (SI), e.g. k* = 1 as the thesis
             fixed it or mu_r = 0 for tests without rolling resistance: predicted as that value.
+        log_targets: targets whose trees learnt ln(target in its model unit).
     """
 
     feature_names: tuple[str, ...]
@@ -98,6 +109,7 @@ class CalibrationModel:
     polynomial: Mapping[str, PolynomialModel]
     metadata: Mapping[str, Any]
     fixed: Mapping[str, float] = field(default_factory=dict)
+    log_targets: frozenset[str] = frozenset()
 
     @property
     def targets(self) -> tuple[str, ...]:
@@ -128,7 +140,13 @@ class CalibrationModel:
 
         Scalars in give floats out; arrays of shape (n,) give arrays of shape (n,).
         """
-        return self._predict(properties, {t: m.predict for t, m in self.xgboost.items()})
+        return self._predict(
+            properties,
+            {
+                t: (lambda x, m=m: np.exp(m.predict(x))) if t in self.log_targets else m.predict
+                for t, m in self.xgboost.items()
+            },
+        )
 
     def predict_polynomial(self, properties: Mapping[str, ArrayLike]) -> dict[str, Any]:
         """The polynomial baseline's predictions, as :meth:`predict`."""
@@ -159,6 +177,8 @@ class CalibrationTraining:
         features: the dataset's feature matrix, shape (n, 10).
         targets: each target in its model unit, shape (n,).
         train_index, test_index: the 80/20 split of the rows.
+        groups: per row, the group that stays on one side of every split and fold
+            (:func:`~dragline_sim.calibration.models.duplicate_groups`), shape (n,).
         fits: per target, both regressors and their held-out predictions (model units).
         settings: the search settings used.
     """
@@ -170,6 +190,7 @@ class CalibrationTraining:
     test_index: np.ndarray
     fits: Mapping[str, TargetFit]
     settings: SearchSettings
+    groups: np.ndarray
 
 
 def train_calibration_model(
@@ -186,7 +207,8 @@ def train_calibration_model(
     """
     settings = settings or SearchSettings()
     matrix = dataset_features(dataset)
-    groups = duplicate_groups(matrix.values)
+    # a triaxial point's three tests share their micro-parameters: one group, one side
+    groups = duplicate_groups(matrix.values, np.column_stack([dataset.column(t) for t in TARGETS]))
     train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
     fixed = {  # constant over the training rows: nothing to learn
         t: float(dataset.column(t)[train][0])
@@ -195,7 +217,8 @@ def train_calibration_model(
     }
     targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS if t not in fixed}
     fits = {
-        t: fit_target(matrix.values, y, train, test, settings, groups) for t, y in targets.items()
+        t: fit_target(matrix.values, y, train, test, settings, groups, t in LOG_TARGETS)
+        for t, y in targets.items()
     }
     meta = {
         "feature_units": {n: FEATURE_UNITS[n] for n in matrix.names},
@@ -220,12 +243,13 @@ def train_calibration_model(
     }
     model = CalibrationModel(
         feature_names=matrix.names,
-        xgboost={t: fit.xgboost.estimator for t, fit in fits.items()},
+        xgboost={t: fit.xgboost.regressor for t, fit in fits.items()},
         polynomial={t: fit.polynomial for t, fit in fits.items()},
         metadata=meta,
         fixed=MappingProxyType(fixed),
+        log_targets=frozenset(t for t, fit in fits.items() if fit.xgboost.log_target),
     )
-    return CalibrationTraining(model, matrix, targets, train, test, fits, settings)
+    return CalibrationTraining(model, matrix, targets, train, test, fits, settings, groups)
 
 
 def _metrics_record(m: TargetMetrics, scale: float) -> dict[str, float | None]:
@@ -239,6 +263,7 @@ def _target_record(target: str, fit: TargetFit) -> dict[str, Any]:
         "model_unit": unit,
         "model_unit_to_si": scale,
         "xgboost_file": f"{target}.xgboost.json",
+        "xgboost_learns": "ln" if fit.xgboost.log_target else "value",
         "hyper_parameters": dict(fit.xgboost.params),
         "cv_rmse": fit.xgboost.cv_rmse * scale,
         "polynomial": {
@@ -312,6 +337,7 @@ def save_calibration_model(model: CalibrationModel, folder: str | Path) -> Path:
             "model_unit": TARGET_MODEL_UNITS[target][0],
             "model_unit_to_si": TARGET_MODEL_UNITS[target][1],
             "xgboost_file": f"{target}.xgboost.json",
+            "xgboost_learns": "ln" if target in model.log_targets else "value",
             "polynomial": {"intercept": poly.intercept, "coefficients": list(poly.coefficients)},
         }
         regressor.save_model(folder / entry["xgboost_file"])
@@ -347,13 +373,18 @@ def load_calibration_model(folder: str | Path) -> CalibrationModel:
     names = tuple(record.get("feature_names", ()))
     if names not in (FEATURE_NAMES, FEATURE_NAMES_WITHOUT_RESILIENT):
         raise CalibrationModelFileError(f"{path} has unknown feature names {names}")
-    xgb_models, polynomials = {}, {}
+    xgb_models, polynomials, log_targets = {}, {}, set()
     for target, entry in record.get("targets", {}).items():
         if target not in TARGET_MODEL_UNITS:
             raise CalibrationModelFileError(f"{path} has an unknown target {target!r}")
         try:
             regressor = XGBRegressor()
             regressor.load_model(folder / entry["xgboost_file"])
+            learns = entry.get("xgboost_learns", "value")  # older files: the value
+            if learns not in ("ln", "value"):
+                raise ValueError(f"xgboost_learns must be 'ln' or 'value', got {learns!r}")
+            if learns == "ln":
+                log_targets.add(target)
             poly = entry["polynomial"]
             polynomials[target] = PolynomialModel(
                 float(poly["intercept"]), tuple(float(c) for c in poly["coefficients"])
@@ -373,4 +404,6 @@ def load_calibration_model(folder: str | Path) -> CalibrationModel:
     if unknown:
         raise CalibrationModelFileError(f"{path} has unknown fixed targets {unknown}")
     meta = {k: v for k, v in record.items() if k != "feature_names"}
-    return CalibrationModel(names, xgb_models, polynomials, meta, MappingProxyType(fixed))
+    return CalibrationModel(
+        names, xgb_models, polynomials, meta, MappingProxyType(fixed), frozenset(log_targets)
+    )

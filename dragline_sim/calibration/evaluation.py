@@ -27,6 +27,7 @@ from dragline_sim.calibration.models import (
     THESIS_TO_SKLEARN,
     SearchSettings,
     duplicate_groups,
+    log_target_regressor,
     make_xgboost,
 )
 
@@ -106,6 +107,8 @@ def learning_curve_rmse(
     params: Mapping[str, float],
     settings: SearchSettings,
     train_fractions: Sequence[float] = tuple(np.linspace(0.1, 1.0, 10)),
+    groups: np.ndarray | None = None,
+    log_target: bool = False,
 ) -> LearningCurve:
     """Cross-validated RMSE of both regressors on growing subsets of the (training) rows.
 
@@ -114,11 +117,16 @@ def learning_curve_rmse(
         params: XGBoost hyper-parameters by Table 3.1 name (a tuned model's ``params``).
         settings: folds (``cv_folds``), seed and threads.
         train_fractions: shares of a fold's training rows to fit on.
+        groups: rows that stay in one fold (the training's groups); by default, rows with
+            identical features.
+        log_target: XGBoost learns ln(target), as the tuned model did (RMSE on the target).
     """
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     cv = GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed)
-    groups = duplicate_groups(x)
+    groups = duplicate_groups(x) if groups is None else np.asarray(groups)
     xgb = make_xgboost(settings, **{THESIS_TO_SKLEARN[k]: v for k, v in params.items()})
+    if log_target:
+        xgb = log_target_regressor(xgb)
     curves = {}
     for name, estimator in (("xgboost", xgb), ("polynomial", LinearRegression())):
         sizes, _, valid = learning_curve(

@@ -4,15 +4,19 @@
   search (sklearn ``RandomizedSearchCV``; the thesis: 200 combinations, ten folds) over the seven
   hyper-parameters of Table 3.1, drawn from R caret's ``xgbTree`` ranges
   (:data:`~dragline_sim.calibration.reference.CARET_XGBTREE_RANGES`, which hold every value of
-  Appendix A). The best combination is refitted on all training rows.
+  Appendix A). The best combination is refitted on all training rows. With ``log_target`` the
+  trees learn the logarithm of a positive target (sklearn ``TransformedTargetRegressor``); the
+  search still scores, and the estimator still predicts, the target itself.
 * Polynomial regression (:func:`fit_polynomial`), eqs. 3.30-3.31: a model linear in the feature
   set, ``w^T x + b``, whose features already hold the squares and the product term (Table 3.2 has
   one weight per feature and an intercept, no further powers), fitted for the least-squares loss
   of eq. 3.30. The thesis minimised it by stochastic gradient descent (eq. 3.31); ordinary least
   squares reaches that loss's minimum directly.
 
-Rows are split 80/20 (:func:`train_test_indices`); identical predictor rows are kept on one side of
-every split (:func:`duplicate_groups`), so a duplicated test cannot leak into training.
+Rows are split 80/20 (:func:`train_test_indices`) by groups (:func:`duplicate_groups`): rows with
+identical predictors, or with identical micro-parameters (the three confining pressures of one
+triaxial point), stay on one side of every split and every fold, so neither a duplicated test nor
+a sibling test of the same specimen leaks into training.
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ from types import MappingProxyType
 
 import numpy as np
 from scipy import stats
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from sklearn.compose import TransformedTargetRegressor
 from sklearn.linear_model import LinearRegression
 from sklearn.model_selection import GroupKFold, GroupShuffleSplit, RandomizedSearchCV
 from xgboost import XGBRegressor
@@ -40,6 +47,7 @@ __all__ = [
     "duplicate_groups",
     "fit_polynomial",
     "fit_target",
+    "log_target_regressor",
     "make_xgboost",
     "r2_score",
     "rmse",
@@ -123,11 +131,23 @@ class PolynomialModel:
 
 @dataclass(frozen=True)
 class TunedXGBoost:
-    """The refitted best regressor, its Table 3.1 parameters and its mean cross-validated RMSE."""
+    """The refitted best regressor, its Table 3.1 parameters and its mean cross-validated RMSE.
 
-    estimator: XGBRegressor
+    ``estimator`` predicts the target (for a log target, a ``TransformedTargetRegressor``
+    around the trees); ``log_target``: whether the trees learnt ln(target).
+    """
+
+    estimator: XGBRegressor | TransformedTargetRegressor
     params: Mapping[str, float]
     cv_rmse: float
+    log_target: bool = False
+
+    @property
+    def regressor(self) -> XGBRegressor:
+        """The fitted trees (they predict ln(target) when ``log_target``)."""
+        if isinstance(self.estimator, TransformedTargetRegressor):
+            return self.estimator.regressor_
+        return self.estimator
 
 
 @dataclass(frozen=True)
@@ -171,10 +191,26 @@ def score(actual: np.ndarray, predicted: np.ndarray) -> TargetMetrics:
     return TargetMetrics(rmse(actual, predicted), r2_score(actual, predicted), int(len(actual)))
 
 
-def duplicate_groups(features: np.ndarray) -> np.ndarray:
-    """One group id per row; rows with identical features share one. Shape (n,), int."""
-    _, inverse = np.unique(np.asarray(features), axis=0, return_inverse=True)
-    return inverse.reshape(-1)
+def duplicate_groups(features: np.ndarray, targets: np.ndarray | None = None) -> np.ndarray:
+    """One group id per row, shape (n,), int: rows share one when their features (n, m) are
+    identical or, if given, their targets (n,) or (n, t) are (the tests of one triaxial point
+    share their micro-parameters), and transitively so (connected components)."""
+    _, by_features = np.unique(np.asarray(features), axis=0, return_inverse=True)
+    by_features = by_features.reshape(-1)
+    if targets is None:
+        return by_features
+    t = np.asarray(targets, dtype=np.float64).reshape(len(by_features), -1)
+    _, by_targets = np.unique(t, axis=0, return_inverse=True)
+    n = len(by_features)
+    offset = int(by_features.max()) + 1 if n else 0
+    # bipartite graph: feature-group nodes and target-group nodes, one edge per row
+    edges = coo_matrix(
+        (np.ones(n), (by_features, offset + by_targets.reshape(-1))),
+        shape=(offset + int(by_targets.max(initial=-1)) + 1,) * 2,
+    )
+    _, component = connected_components(edges, directed=False)
+    _, groups = np.unique(component[by_features], return_inverse=True)
+    return groups.reshape(-1)
 
 
 def train_test_indices(
@@ -209,24 +245,40 @@ def make_xgboost(settings: SearchSettings, **params) -> XGBRegressor:
     )
 
 
+def log_target_regressor(regressor) -> TransformedTargetRegressor:
+    """``regressor`` fitted to ln(y), predicting exp of its output."""
+    return TransformedTargetRegressor(
+        regressor=regressor, func=np.log, inverse_func=np.exp, check_inverse=False
+    )
+
+
 def tune_xgboost(
-    features: np.ndarray, target: np.ndarray, settings: SearchSettings, groups: np.ndarray
+    features: np.ndarray,
+    target: np.ndarray,
+    settings: SearchSettings,
+    groups: np.ndarray,
+    log_target: bool = False,
 ) -> TunedXGBoost:
     """Random search with grouped k-fold CV scored by RMSE; the best is refitted on all rows.
 
     A constant target (the thesis's k* = 1) needs no search: one tree gives back the constant.
+    ``log_target``: the trees learn ln(target) (every value must be > 0); RMSE is still
+    scored on the target.
     """
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if np.ptp(y) == 0.0:
         return TunedXGBoost(make_xgboost(settings, n_estimators=1).fit(x, y), {}, 0.0)
+    if log_target and not np.all(y > 0):
+        raise CalibrationDataError("a log target needs every value > 0")
     if len(np.unique(groups)) < settings.cv_folds:
         raise CalibrationDataError(
             f"{len(np.unique(groups))} distinct training rows cannot make {settings.cv_folds} "
             "folds: lower cv_folds or add rows"
         )
+    prefix = "regressor__" if log_target else ""
     search = RandomizedSearchCV(
-        make_xgboost(settings),
-        search_space(settings.ranges),
+        log_target_regressor(make_xgboost(settings)) if log_target else make_xgboost(settings),
+        {prefix + k: v for k, v in search_space(settings.ranges).items()},
         n_iter=settings.n_iter,
         scoring="neg_root_mean_squared_error",
         cv=GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed),
@@ -236,11 +288,12 @@ def tune_xgboost(
     )
     search.fit(x, y, groups=groups)
     sklearn_to_thesis = {v: k for k, v in THESIS_TO_SKLEARN.items()}
+    best = {k.removeprefix(prefix): v for k, v in search.best_params_.items()}
     params = {
         sklearn_to_thesis[k]: (int(v) if sklearn_to_thesis[k] in _INTEGER else float(v))
-        for k, v in search.best_params_.items()
+        for k, v in best.items()
     }
-    return TunedXGBoost(search.best_estimator_, params, float(-search.best_score_))
+    return TunedXGBoost(search.best_estimator_, params, float(-search.best_score_), log_target)
 
 
 def fit_polynomial(features: np.ndarray, target: np.ndarray) -> PolynomialModel:
@@ -256,13 +309,16 @@ def fit_target(
     test: np.ndarray,
     settings: SearchSettings,
     groups: np.ndarray | None = None,
+    log_target: bool = False,
 ) -> TargetFit:
-    """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows."""
+    """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows
+    (``log_target``: XGBoost learns ln(target), :func:`tune_xgboost`; the polynomial baseline
+    is eq. 3.30 on the target itself)."""
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
     groups = duplicate_groups(x) if groups is None else groups
-    tuned = tune_xgboost(x[train], y[train], settings, groups[train])
+    tuned = tune_xgboost(x[train], y[train], settings, groups[train], log_target)
     polynomial = fit_polynomial(x[train], y[train])
     xgb_predicted = tuned.estimator.predict(x[test]).astype(np.float64)
     poly_predicted = polynomial.predict(x[test])

@@ -5,7 +5,8 @@ is constant), :func:`calibration_markdown` writes the tables (E* in GPa, as the 
 :func:`write_calibration_report` writes all of it into a folder.
 
 ``figures.json`` keys: ``units``; from a trained model ``dataset_rows``, ``train_rows``,
-``test_rows``, ``dataset_sha256``, ``code_version``, ``hyper_parameters`` and ``xgboost`` /
+``test_rows``, ``dataset_sha256``, ``code_version``, ``hyper_parameters``, ``xgboost_learns``
+(target -> ``"ln"`` or ``"value"``, the scale its trees learnt) and ``xgboost`` /
 ``polynomial`` (target -> ``{"rmse", "r2"}`` on the held-out rows); from an Appendix B re-fit
 ``appendix_b`` (``rows``, ``unique_rows``, ``scheme``, ``xgboost``, ``polynomial`` and
 ``thesis_printed_predictions``); always ``thesis_table_5_1``.
@@ -95,6 +96,9 @@ def calibration_figures(
             "dataset_sha256": meta["dataset"]["sha256"],
             "code_version": meta["code_version"],
             "hyper_parameters": {t: dict(f.xgboost.params) for t, f in training.fits.items()},
+            "xgboost_learns": {
+                t: "ln" if f.xgboost.log_target else "value" for t, f in training.fits.items()
+            },
             "fixed_targets": dict(training.model.fixed),
             **_by_model(
                 {
@@ -144,6 +148,16 @@ def _table(
     return [*lines, ""]
 
 
+def _learns_sentence(learns: Mapping[str, str]) -> str:
+    logs = [_LABELS[t] for t, scale in learns.items() if scale == "ln"]
+    if not logs:
+        return ""
+    return (
+        f" XGBoost learns the logarithm of {', '.join(logs)} (its RMSE is scored on the value); "
+        "the polynomial baseline is eq. 3.30 on the value."
+    )
+
+
 def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()) -> str:
     """The report page: tables beside Table 5.1 (E* RMSE in GPa) and links to ``plots``."""
     thesis = figures["thesis_table_5_1"]
@@ -152,7 +166,9 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
         lines += [
             f"Triaxial dataset: {figures['dataset_rows']} rows ({figures['train_rows']} train, "
             f"{figures['test_rows']} held out), sha256 `{figures['dataset_sha256'][:16]}`, code "
-            f"`{figures['code_version']}`.",
+            f"`{figures['code_version']}`. Rows are held out by triaxial point (the tests that "
+            "share micro-parameters stay on one side of the split and of every fold)."
+            + _learns_sentence(figures.get("xgboost_learns", {})),
             "",
             *_table(
                 "Held-out rows beside the thesis's Table 5.1",
@@ -213,6 +229,8 @@ def _training_plots(training: CalibrationTraining, folder: Path, curves: bool) -
                 training.targets[target][train],
                 fit.xgboost.params,
                 training.settings,
+                groups=training.groups[train],
+                log_target=fit.xgboost.log_target,
             )
             paths.append(plot_learning_curve(curve, label, folder / f"learning_{target}.png"))
     test = training.features.values[training.test_index]

@@ -80,6 +80,17 @@ def test_save_load_round_trip_gives_identical_predictions(
         [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.xgboost]
     )
     assert loaded.fixed == model.fixed
+    # E* is learnt as ln E*: recorded, and a file without the record reads as the value
+    assert loaded.log_targets == model.log_targets == {"effective_modulus"}
+    assert record["targets"]["effective_modulus"]["xgboost_learns"] == "ln"
+    assert record["targets"]["friction"]["xgboost_learns"] == "value"
+    del record["targets"]["friction"]["xgboost_learns"]
+    path.write_text(json.dumps(record))
+    assert load_calibration_model(tmp_path / "model").log_targets == {"effective_modulus"}
+    record["targets"]["friction"]["xgboost_learns"] = "sqrt"
+    path.write_text(json.dumps(record))
+    with pytest.raises(CalibrationModelFileError, match="'friction' cannot be loaded.*sqrt"):
+        load_calibration_model(tmp_path / "model")
 
 
 def test_a_varying_rolling_friction_is_learnt_as_a_fourth_target(rolling_training):

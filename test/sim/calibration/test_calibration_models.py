@@ -44,6 +44,42 @@ def test_duplicates_stay_on_one_side_of_the_split():
     assert len(test) == 12 and len(train) + len(test) == 60
 
 
+def test_the_tests_of_one_triaxial_point_stay_on_one_side_of_the_split():
+    rng = np.random.default_rng(1)
+    params = np.repeat(rng.uniform(size=(40, 4)), 3, axis=0)  # 40 points, three pressures each
+    x = rng.normal(size=(120, 3))  # every test's properties differ
+    x[5] = x[100]  # and one test duplicates another point's: the two points join one group
+    groups = duplicate_groups(x, params)
+    assert groups.max() + 1 == 39
+    assert len(set(groups[[3, 4, 5, 99, 100, 101]])) == 1
+    train, test = train_test_indices(groups, 0.2, seed=0)
+    train_points = {tuple(p) for p in params[train]}
+    assert not any(tuple(p) in train_points for p in params[test])
+
+
+def test_a_log_target_halves_the_relative_error_over_three_decades():
+    """y = 10^(3 u) (log-uniform, as the sweep samples E*): trees on y itself are coarse at
+    the soft end, where squared errors are small; trees on ln y are not. The search scores
+    RMSE on y either way, and both estimators predict y."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(size=(400, 2))
+    y = 10.0 ** (3.0 * x[:, 0]) * (1.0 + 0.2 * x[:, 1])
+    train, test = np.arange(300), np.arange(300, 400)
+    errors = {}
+    for log in (False, True):
+        fit = fit_target(x, y, train, test, SMALL_SEARCH, log_target=log)
+        assert fit.xgboost.log_target is log
+        assert fit.xgboost.estimator.predict(x[test]) == pytest.approx(fit.xgboost_predicted)
+        errors[log] = np.median(np.abs(fit.xgboost_predicted / y[test] - 1.0))
+        if log:  # the trees themselves learnt ln y
+            np.testing.assert_allclose(
+                np.exp(fit.xgboost.regressor.predict(x[test])), fit.xgboost_predicted, rtol=1e-5
+            )
+    assert errors[True] < 0.5 * errors[False], errors
+    with pytest.raises(CalibrationDataError, match="> 0"):
+        fit_target(x, y - 2.0, train, test, SMALL_SEARCH, log_target=True)
+
+
 def test_search_space_spans_the_caret_ranges():
     space = search_space(CARET_XGBTREE_RANGES)
     rng = np.random.default_rng(0)

@@ -37,6 +37,11 @@ def test_figures_hold_held_out_and_appendix_scores(small_training, appendix):
         fit.xgboost_metrics.rmse * 1e9
     )
     assert figures["units"]["effective_modulus"] == "Pa"
+    assert figures["xgboost_learns"] == {
+        "effective_modulus": "ln",
+        "friction": "value",
+        "stiffness_ratio": "value",
+    }
     b = figures["appendix_b"]
     assert (b["rows"], b["unique_rows"]) == (163, 148)
     printed = b["thesis_printed_predictions"]["xgboost"]["effective_modulus"]["rmse"]
@@ -52,6 +57,8 @@ def test_report_folder(small_training, appendix, tmp_path):
     markdown = paths["markdown"].read_text()
     assert "1.6072 | 0.5413" in markdown  # Table 5.1's XGBoost emod, beside ours
     assert "4.0000 | -43.4603" in markdown
+    assert "held out by triaxial point" in markdown
+    assert "XGBoost learns the logarithm of E* (GPa)" in markdown
     pngs = {name for name in paths if name not in ("figures", "markdown")}
     assert {"pred_friction", "gains_effective_modulus", "learning_stiffness_ratio"} <= pngs
     assert {

@@ -1,0 +1,113 @@
+"""Which scale XGBoost should learn each micro-parameter on: the value or its logarithm.
+
+    .venv/bin/python bench/calibration_targets.py [RESULTS.jsonl] [--combinations 30]
+
+The sweep samples E* and mu log-uniformly (generate.STAGE_ONE). This fits the calibration
+model's XGBoost regressor for each target twice on the same grouped 80/20 split of the
+results' tests (a point's three tests on one side), once on the target and once on its
+logarithm, each tuned by the same random search (fewer draws and folds than the thesis's
+200 x 10, to keep the run short), and prints per target and scale the held-out RMSE (GPa for
+E*; the thesis's Table 5.1 metric), the median relative error |predicted / actual - 1| over
+all held-out tests and over those with earth-material properties (generate.EARTH_MATERIAL,
+where formations are calibrated), and the polynomial baseline's figures beside them. Ends
+with one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dragline_sim.calibration.calibrator import TARGET_MODEL_UNITS  # noqa: E402
+from dragline_sim.calibration.dataset import TARGETS  # noqa: E402
+from dragline_sim.calibration.features import dataset_features  # noqa: E402
+from dragline_sim.calibration.generate import (  # noqa: E402
+    EARTH_MATERIAL,
+    STAGE_ONE,
+    dataset_from_results,
+)
+from dragline_sim.calibration.models import (  # noqa: E402
+    SearchSettings,
+    duplicate_groups,
+    fit_target,
+    rmse,
+    train_test_indices,
+)
+
+DEFAULT = ROOT / "dragline_sim" / "calibration" / "data" / "triaxial_results.jsonl"
+_COLUMNS = {  # EARTH_MATERIAL's names -> the dataset's
+    "youngs_modulus_pa": "youngs_modulus",
+    "resilient_modulus_pa": "resilient_modulus",
+    "poisson_ratio": "poisson_ratio",
+    "friction_coefficient": "friction_coefficient",
+}
+# targets the sweep samples log-uniformly (STAGE_ONE's names carry units)
+LOG_SAMPLED = tuple(
+    t for t in TARGETS for n, r in STAGE_ONE.items() if n.startswith(t) and r[2] == "log"
+)
+
+
+def _median_relative(actual: np.ndarray, predicted: np.ndarray) -> float:
+    return float(np.median(np.abs(predicted / actual - 1.0))) if len(actual) else float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", nargs="?", default=str(DEFAULT), help="the sweep's JSON Lines")
+    parser.add_argument("--combinations", type=int, default=30, help="random-search draws")
+    parser.add_argument("--cv-folds", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    dataset, provenance = dataset_from_results(args.results)
+    x = dataset_features(dataset).values
+    micro = np.column_stack([dataset.column(t) for t in TARGETS])
+    groups = duplicate_groups(x, micro)
+    train, test = train_test_indices(groups, 0.2, args.seed)
+    earth = np.ones(len(test), dtype=bool)
+    for name, (low, high) in EARTH_MATERIAL.items():
+        values = dataset.column(_COLUMNS[name])[test]
+        earth &= (values >= low) & (values <= high)
+    settings = SearchSettings(n_iter=args.combinations, cv_folds=args.cv_folds, seed=args.seed)
+    print(
+        f"{provenance['tests']} tests of {provenance['points']} points; held out "
+        f"{len(test)} tests ({int(earth.sum())} earth-like); search {args.combinations} x "
+        f"{args.cv_folds}-fold"
+    )
+    print(f"{'target':18s} {'model':22s} {'RMSE':>10s} {'med rel':>8s} {'earth':>8s}")
+    out: dict[str, dict] = {}
+    for target in TARGETS:
+        unit, scale = TARGET_MODEL_UNITS[target]
+        y = dataset.column(target) / scale
+        if np.ptp(y[train]) == 0:
+            continue
+        rows = {}
+        for log in (False, True) if target in LOG_SAMPLED else (False,):
+            fit = fit_target(x, y, train, test, settings, groups, log_target=log)
+            rows["xgboost on ln" if log else "xgboost on value"] = fit.xgboost_predicted
+        rows["polynomial (eq. 3.30)"] = fit.polynomial_predicted
+        out[target] = {}
+        for name, predicted in rows.items():
+            figures = {
+                "rmse": rmse(y[test], predicted),
+                "median_relative_error": _median_relative(y[test], predicted),
+                "median_relative_error_earth": _median_relative(y[test][earth], predicted[earth]),
+            }
+            out[target][name] = figures
+            print(
+                f"{target:18s} {name:22s} {figures['rmse']:10.4g} "
+                f"{figures['median_relative_error']:8.3f} "
+                f"{figures['median_relative_error_earth']:8.3f}   ({unit})"
+            )
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
