@@ -87,6 +87,7 @@ TARGET_MODEL_UNITS = MappingProxyType(
 #: whose squared error the linear scale minimises (bench/calibration_targets.py)
 LOG_TARGETS = frozenset({"effective_modulus"})
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
+_RATIO = "resilient_modulus / youngs_modulus"
 
 
 @dataclass(frozen=True)
@@ -147,6 +148,24 @@ class CalibrationModel:
                 for t, m in self.xgboost.items()
             },
         )
+
+    def outside_training(self, properties: Mapping[str, float]) -> list[str]:
+        """Why ``properties`` (one formation, SI) lie outside the training rows, one sentence
+        per property (and for E_rm / E_ym) beyond the range the model saw; empty if none or
+        if the model file predates the record. Trees do not extrapolate: beyond the data a
+        prediction is that of the nearest edge."""
+        ranges = self.metadata.get("training_ranges", {})
+        values = {name: properties.get(name) for name in _PROPERTIES}
+        if values["resilient_modulus"] is not None and values["youngs_modulus"]:
+            values[_RATIO] = values["resilient_modulus"] / values["youngs_modulus"]
+        out = []
+        for name, (low, high) in ranges.items():
+            value = values.get(name)
+            if value is not None and not low <= value <= high:
+                out.append(
+                    f"{name} = {value:.4g} is outside the training data's {low:.4g} to {high:.4g}"
+                )
+        return out
 
     def predict_polynomial(self, properties: Mapping[str, ArrayLike]) -> dict[str, Any]:
         """The polynomial baseline's predictions, as :meth:`predict`."""
@@ -239,6 +258,7 @@ def train_calibration_model(
         },
         "targets": {t: _target_record(t, fit) for t, fit in fits.items()},
         "fixed_targets": fixed,
+        "training_ranges": _training_ranges(dataset, train, "res_modulus_gpa" in matrix.names),
         **_versions(code),
     }
     model = CalibrationModel(
@@ -250,6 +270,16 @@ def train_calibration_model(
         log_targets=frozenset(t for t, fit in fits.items() if fit.xgboost.log_target),
     )
     return CalibrationTraining(model, matrix, targets, train, test, fits, settings, groups)
+
+
+def _training_ranges(dataset: CalibrationDataset, rows: np.ndarray, resilient: bool) -> dict:
+    """[min, max] of each property (SI) and of E_rm / E_ym over the training rows."""
+    columns = {
+        p: dataset.column(p)[rows] for p in _PROPERTIES if resilient or p != "resilient_modulus"
+    }
+    if resilient:
+        columns[_RATIO] = columns["resilient_modulus"] / columns["youngs_modulus"]
+    return {name: [float(v.min()), float(v.max())] for name, v in columns.items()}
 
 
 def _metrics_record(m: TargetMetrics, scale: float) -> dict[str, float | None]:

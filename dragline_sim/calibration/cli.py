@@ -269,15 +269,15 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration.calibrator import load_calibration_model
 
             model = load_calibration_model(args.model)
-            prediction = model.predict(
-                {
-                    "youngs_modulus": args.youngs_modulus,
-                    "resilient_modulus": args.resilient_modulus,
-                    "poisson_ratio": args.poisson_ratio,
-                    "friction_coefficient": args.friction_coefficient,
-                }
-            )
-            print(json.dumps(prediction, indent=2))
+            properties = {
+                "youngs_modulus": args.youngs_modulus,
+                "resilient_modulus": args.resilient_modulus,
+                "poisson_ratio": args.poisson_ratio,
+                "friction_coefficient": args.friction_coefficient,
+            }
+            for reason in model.outside_training(properties):
+                print(f"warning: {reason}", file=sys.stderr)
+            print(json.dumps(model.predict(properties), indent=2))
             return 0
         if args.command == "formation":
             return _formation(args)
@@ -307,6 +307,9 @@ def _formation(args) -> int:
         "poisson_ratio": args.poisson_ratio,
         "friction_coefficient": args.friction_coefficient,
     }
+    outside = model.outside_training(target)
+    for reason in outside:
+        print(f"warning: {reason}", file=sys.stderr)
 
     def report(index, step):
         errors = ", ".join(f"{k} {v:+.2f} %" for k, v in step.errors_pct.items())
@@ -346,9 +349,10 @@ def _formation(args) -> int:
         "refine": args.refine,
         "results": args.results if samples is not None else None,
         "triaxial_settings": settings,
+        "outside_training": outside,
     }
     (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")
-    (out / "round_trip.md").write_text(round_trip_markdown(target, steps, args.refine))
+    (out / "round_trip.md").write_text(round_trip_markdown(target, steps, args.refine, outside))
     if args.figures:
         figures_path = Path(args.figures)
         figures = json.loads(figures_path.read_text()) if figures_path.exists() else {}

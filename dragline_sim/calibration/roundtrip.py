@@ -275,9 +275,13 @@ _LABELS = {
 
 
 def round_trip_markdown(
-    target: Mapping[str, float], steps: list[RoundTripStep], method: str | None = None
+    target: Mapping[str, float],
+    steps: list[RoundTripStep],
+    method: str | None = None,
+    outside_training: Sequence[str] = (),
 ) -> str:
-    """Table 3.4 beside each step of the round trip (``method``: the refinement used)."""
+    """Table 3.4 beside each step of the round trip (``method``: the refinement used;
+    ``outside_training``: why the target lies outside the model's training data, if it does)."""
     measured = with_shear_modulus(target)
     head = ["| property | measured | thesis (Table 3.4) | thesis % error |"]
     rule = ["|---|---|---|---|"]
@@ -318,4 +322,10 @@ def round_trip_markdown(
         )
     best = steps.index(best_step(steps))
     lines += ["", f"Best: step {best} (worst |error| {steps[best].worst_error_pct:.2f} %)."]
+    if outside_training:
+        lines += [
+            "",
+            "The target lies outside the model's training data, where its trees give the "
+            "prediction of the nearest edge: " + "; ".join(outside_training) + ".",
+        ]
     return "\n".join(lines) + "\n"

@@ -117,6 +117,28 @@ def test_load_refuses_missing_or_foreign_folders(small_training, tmp_path):
         load_calibration_model(tmp_path / "m")
 
 
+def test_a_target_outside_the_training_data_is_named(small_training, tmp_path):
+    """The synthetic rows (conftest) have E_ym 0.15-0.40 GPa and E_rm 0.75-0.95 of it."""
+    model = small_training.model
+    inside = {
+        "youngs_modulus": 0.28e9,
+        "resilient_modulus": 0.24e9,
+        "poisson_ratio": 0.36,
+        "friction_coefficient": 0.4,
+    }
+    assert model.outside_training(inside) == []
+    # E_rm above E_ym, as in none of the rows; and E_ym beyond the largest
+    reasons = model.outside_training(inside | {"youngs_modulus": 0.5e9, "resilient_modulus": 0.6e9})
+    assert len(reasons) == 3, reasons
+    assert reasons[0].startswith("youngs_modulus = 5e+08 is outside the training data's 1.5")
+    assert any(r.startswith("resilient_modulus / youngs_modulus = 1.2 is outside") for r in reasons)
+    save_calibration_model(model, tmp_path / "m")  # the ranges travel with the model
+    loaded = load_calibration_model(tmp_path / "m")
+    wide = inside | {"poisson_ratio": 0.9}
+    assert loaded.outside_training(wide) == model.outside_training(wide)
+    assert len(model.outside_training(wide)) == 1
+
+
 def test_missing_property_is_named(small_training):
     with pytest.raises(CalibrationDataError, match="resilient_modulus"):
         small_training.model.predict(

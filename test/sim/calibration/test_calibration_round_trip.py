@@ -179,4 +179,10 @@ def test_cli_round_trip_runs_the_real_triaxial_lab(small_training, tmp_path, cap
     assert 0.0 < step["simulated"]["poisson_ratio"] < 0.5
     markdown = (out / "round_trip.md").read_text()
     assert "| E_ym (GPa) | 0.28 | 0.257 | +8.21 |" in markdown
-    assert "step 0" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "step 0" in captured.out
+    # the synthetic rows' mu_f spans 0.25-0.50 (conftest): Rangal's 0.87 is beyond it
+    (reason,) = record["outside_training"]
+    assert reason.startswith("friction_coefficient = 0.87 is outside the training data's 0.25")
+    assert f"warning: {reason}" in captured.err
+    assert "outside the model's training data" in markdown
