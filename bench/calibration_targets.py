@@ -5,7 +5,9 @@
 The sweep samples E* and mu log-uniformly (generate.STAGE_ONE). This fits the calibration
 model's XGBoost regressor for each target twice on the same grouped 80/20 split of the
 results' tests (a point's three tests on one side), once on the target and once on its
-logarithm, each tuned by the same random search (fewer draws and folds than the thesis's
+logarithm (and E* a third time as the dimensionless E* / E_ym, multiplied back by the test's
+E_ym: by dimensional analysis E_ym is E* times a function of the dimensionless parameters),
+each tuned by the same random search (fewer draws and folds than the thesis's
 200 x 10, to keep the run short), and prints per target and scale the held-out RMSE (GPa for
 E*; the thesis's Table 5.1 metric), the median relative error |predicted / actual - 1| over
 all held-out tests and over those with earth-material properties (generate.EARTH_MATERIAL,
@@ -64,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--combinations", type=int, default=30, help="random-search draws")
     parser.add_argument("--cv-folds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--targets", nargs="+", choices=TARGETS, default=list(TARGETS))
     args = parser.parse_args(argv)
     dataset, provenance = dataset_from_results(args.results)
     x = dataset_features(dataset).values
@@ -82,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"{'target':18s} {'model':22s} {'RMSE':>10s} {'med rel':>8s} {'earth':>8s}")
     out: dict[str, dict] = {}
-    for target in TARGETS:
+    for target in args.targets:
         unit, scale = TARGET_MODEL_UNITS[target]
         y = dataset.column(target) / scale
         if np.ptp(y[train]) == 0:
@@ -91,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         for log in (False, True) if target in LOG_SAMPLED else (False,):
             fit = fit_target(x, y, train, test, settings, groups, log_target=log)
             rows["xgboost on ln" if log else "xgboost on value"] = fit.xgboost_predicted
+        if target == "effective_modulus":
+            e_ym = dataset.column("youngs_modulus") / scale
+            ratio = fit_target(x, y / e_ym, train, test, settings, groups)
+            rows["xgboost on E*/E_ym"] = ratio.xgboost_predicted * e_ym[test]
         rows["polynomial (eq. 3.30)"] = fit.polynomial_predicted
         out[target] = {}
         for name, predicted in rows.items():
