@@ -90,10 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         y = dataset.column(target) / scale
         if np.ptp(y[train]) == 0:
             continue
-        rows = {}
-        for log in (False, True) if target in LOG_SAMPLED else (False,):
-            fit = fit_target(x, y, train, test, settings, groups, log_target=log)
-            rows["xgboost on ln" if log else "xgboost on value"] = fit.xgboost_predicted
+        fit = fit_target(x, y, train, test, settings, groups)  # XGBoost on y, and the baseline
+        rows = {"xgboost on value": fit.xgboost_predicted}
+        if target in LOG_SAMPLED:
+            log = fit_target(x, y, train, test, settings, groups, log_target=True)
+            rows["xgboost on ln"] = log.xgboost_predicted
         if target == "effective_modulus":
             e_ym = dataset.column("youngs_modulus") / scale
             ratio = fit_target(x, y / e_ym, train, test, settings, groups)
