@@ -216,6 +216,8 @@ def train_calibration_model(
     dataset: CalibrationDataset,
     settings: SearchSettings | None = None,
     code: str | None = None,
+    checkpoint: str | Path | None = None,
+    progress: bool = False,
 ) -> CalibrationTraining:
     """Fit and evaluate the calibration model on a triaxial dataset (see module docstring).
 
@@ -223,6 +225,9 @@ def train_calibration_model(
         dataset: the triaxial results, SI units.
         settings: search and split settings; the thesis's by default (200 x 10-fold, 80/20).
         code: code version to record; :func:`code_version` by default.
+        checkpoint: folder of the resumable search records, one per target
+            (:func:`.models.tune_xgboost`); ``None`` keeps none.
+        progress: a progress bar per target's search.
     """
     settings = settings or SearchSettings()
     matrix = dataset_features(dataset)
@@ -235,8 +240,11 @@ def train_calibration_model(
         if np.ptp(dataset.column(t)[train]) == 0
     }
     targets = {t: dataset.column(t) / TARGET_MODEL_UNITS[t][1] for t in TARGETS if t not in fixed}
+    search = {"checkpoint": checkpoint, "progress": progress}
     fits = {
-        t: fit_target(matrix.values, y, train, test, settings, groups, t in LOG_TARGETS)
+        t: fit_target(
+            matrix.values, y, train, test, settings, groups, t in LOG_TARGETS, **search, label=t
+        )
         for t, y in targets.items()
     }
     meta = {

@@ -35,13 +35,23 @@ def _search_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--cv-folds", type=int, default=10, help="folds scoring each draw")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="processes that score a draw's folds side by side (one per core)",
+    )
 
 
 def _settings(args):
     from dragline_sim.calibration.models import SearchSettings
 
     return replace(
-        SearchSettings(), n_iter=args.combinations, cv_folds=args.cv_folds, seed=args.seed
+        SearchSettings(),
+        n_iter=args.combinations,
+        cv_folds=args.cv_folds,
+        seed=args.seed,
+        search_jobs=args.jobs,
     )
 
 
@@ -76,6 +86,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also re-fit Appendix B (one 80/20 split) into the same report (~5 min more)",
     )
+    train.add_argument(
+        "--checkpoint",
+        help="folder of the resumable search records: a killed `train` run again with the "
+        "same data and settings goes on from its last scored draw (default: MODEL/search)",
+    )
+    train.add_argument("--no-progress", action="store_true")
     _search_options(train)
     generate = sub.add_parser(
         "generate", help="run (or resume) a stage of virtual triaxial tests (thesis 3.2.3)"
@@ -196,7 +212,12 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration.dataset import read_dataset_csv
             from dragline_sim.calibration.report import write_calibration_report
 
-            training = train_calibration_model(read_dataset_csv(args.dataset), _settings(args))
+            training = train_calibration_model(
+                read_dataset_csv(args.dataset),
+                _settings(args),
+                checkpoint=args.checkpoint or Path(args.model) / "search",
+                progress=not args.no_progress,
+            )
             save_calibration_model(training.model, args.model)
             appendix = {}
             if args.appendix_b:

@@ -115,7 +115,7 @@ def learning_curve_rmse(
     Args:
         features, target: the training rows, shapes (n, m) and (n,).
         params: XGBoost hyper-parameters by Table 3.1 name (a tuned model's ``params``).
-        settings: folds (``cv_folds``), seed and threads.
+        settings: folds (``cv_folds``), seed, threads and processes (``search_jobs``).
         train_fractions: shares of a fold's training rows to fit on.
         groups: rows that stay in one fold (the training's groups); by default, rows with
             identical features.
@@ -139,7 +139,7 @@ def learning_curve_rmse(
             scoring="neg_root_mean_squared_error",
             shuffle=True,
             random_state=settings.seed,
-            n_jobs=1,
+            n_jobs=settings.search_jobs,
         )
         curves[name] = -valid.mean(axis=1)
     return LearningCurve(np.asarray(sizes), curves["xgboost"], curves["polynomial"])

@@ -13,6 +13,12 @@
   of eq. 3.30. The thesis minimised it by stochastic gradient descent (eq. 3.31); ordinary least
   squares reaches that loss's minimum directly.
 
+The search is resumable: with a ``checkpoint`` folder, each combination's cross-validated
+RMSE is appended to a JSON Lines file named by the target and a digest of everything that
+decides the score (rows, targets, groups, settings, XGBoost version), so a search that was
+killed goes on from its last scored combination and ends with the combination that an
+uninterrupted search (sklearn ``RandomizedSearchCV``, same draws and folds) picks.
+
 Rows are split 80/20 (:func:`train_test_indices`) by groups (:func:`duplicate_groups`): rows with
 identical predictors, or with identical micro-parameters (the three confining pressures of one
 triaxial point), stay on one side of every split and every fold, so neither a duplicated test nor
@@ -21,17 +27,28 @@ a sibling test of the same specimen leaks into training.
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 from scipy import stats
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from sklearn.base import clone
 from sklearn.compose import TransformedTargetRegressor
 from sklearn.linear_model import LinearRegression
-from sklearn.model_selection import GroupKFold, GroupShuffleSplit, RandomizedSearchCV
+from sklearn.model_selection import (
+    GroupKFold,
+    GroupShuffleSplit,
+    ParameterSampler,
+    cross_val_score,
+)
+from tqdm import tqdm
 from xgboost import XGBRegressor
 
 from dragline_sim.calibration.errors import CalibrationDataError
@@ -40,6 +57,7 @@ from dragline_sim.calibration.reference import CARET_XGBTREE_RANGES
 __all__ = [
     "THESIS_TO_SKLEARN",
     "PolynomialModel",
+    "SearchRecord",
     "SearchSettings",
     "TargetFit",
     "TargetMetrics",
@@ -81,7 +99,8 @@ class SearchSettings:
         cv_folds: folds of the cross-validation that scores each combination (thesis: 10).
         test_fraction: share of rows held out for evaluation (thesis: 0.2).
         seed: seeds the split, the folds, the draws and XGBoost's row/column sampling.
-        n_jobs: threads of each XGBoost fit; the search itself runs serially.
+        n_jobs: threads of each XGBoost fit.
+        search_jobs: processes that score one combination's folds side by side (joblib).
         ranges: (low, high) per Table 3.1 name; integers inclusive.
     """
 
@@ -90,13 +109,14 @@ class SearchSettings:
     test_fraction: float = 0.2
     seed: int = 0
     n_jobs: int = 1
+    search_jobs: int = 1
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=lambda: CARET_XGBTREE_RANGES)
 
     def __post_init__(self) -> None:
-        if self.n_iter < 1 or self.cv_folds < 2 or self.n_jobs < 1:
+        if self.n_iter < 1 or self.cv_folds < 2 or self.n_jobs < 1 or self.search_jobs < 1:
             raise CalibrationDataError(
-                f"need n_iter >= 1, cv_folds >= 2, n_jobs >= 1; got {self.n_iter}, "
-                f"{self.cv_folds}, {self.n_jobs}"
+                "need n_iter >= 1, cv_folds >= 2, n_jobs >= 1, search_jobs >= 1; got "
+                f"{self.n_iter}, {self.cv_folds}, {self.n_jobs}, {self.search_jobs}"
             )
         if not 0.0 < self.test_fraction < 1.0:
             raise CalibrationDataError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
@@ -258,12 +278,28 @@ def tune_xgboost(
     settings: SearchSettings,
     groups: np.ndarray,
     log_target: bool = False,
+    checkpoint: str | Path | None = None,
+    progress: bool = False,
+    label: str = "target",
 ) -> TunedXGBoost:
     """Random search with grouped k-fold CV scored by RMSE; the best is refitted on all rows.
 
+    The combinations are sklearn ``ParameterSampler``'s draws and the folds ``GroupKFold``'s,
+    as ``RandomizedSearchCV`` draws and splits them; the first combination of lowest mean
+    RMSE wins, as there.
+
+    Args:
+        features, target: training rows, shapes (n, m) and (n,).
+        settings: draws, folds, seed and threads (:class:`SearchSettings`).
+        groups: rows that stay in one fold, shape (n,).
+        log_target: the trees learn ln(target) (every value must be > 0); RMSE is still
+            scored on the target.
+        checkpoint: a folder for the resumable search record (see the module docstring);
+            ``None`` keeps nothing.
+        progress: a progress bar over the combinations.
+        label: names the search in the bar and the record's file name.
+
     A constant target (the thesis's k* = 1) needs no search: one tree gives back the constant.
-    ``log_target``: the trees learn ln(target) (every value must be > 0); RMSE is still
-    scored on the target.
     """
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if np.ptp(y) == 0.0:
@@ -276,24 +312,129 @@ def tune_xgboost(
             "folds: lower cv_folds or add rows"
         )
     prefix = "regressor__" if log_target else ""
-    search = RandomizedSearchCV(
-        log_target_regressor(make_xgboost(settings)) if log_target else make_xgboost(settings),
-        {prefix + k: v for k, v in search_space(settings.ranges).items()},
-        n_iter=settings.n_iter,
-        scoring="neg_root_mean_squared_error",
-        cv=GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed),
-        refit=True,
-        n_jobs=1,
-        random_state=settings.seed,
-    )
-    search.fit(x, y, groups=groups)
+    base = log_target_regressor(make_xgboost(settings)) if log_target else make_xgboost(settings)
+    space = {prefix + k: v for k, v in search_space(settings.ranges).items()}
+    candidates = [
+        {k: _plain(v) for k, v in c.items()}
+        for c in ParameterSampler(space, n_iter=settings.n_iter, random_state=settings.seed)
+    ]
+    cv = GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed)
+    record = None
+    if checkpoint is not None:
+        key = _search_key(x, y, groups, settings, log_target)
+        record = SearchRecord.open(checkpoint, label, key)
+    scores = record.scores if record else {}
+    bar = tqdm(
+        total=len(candidates), initial=len(scores), desc=f"search {label}", unit="draw",
+        disable=not progress,
+    )  # fmt: skip
+    with bar:
+        for i, params in enumerate(candidates):
+            if i in scores:
+                if scores[i][0] != params:
+                    raise CalibrationDataError(
+                        f"{record.path}: combination {i} was {scores[i][0]}, this search draws "
+                        f"{params}; move the file away to start afresh"
+                    )
+                continue
+            fold_scores = cross_val_score(
+                clone(base).set_params(**params), x, y, groups=groups, cv=cv,
+                scoring="neg_root_mean_squared_error", n_jobs=settings.search_jobs,
+            )  # fmt: skip
+            scores[i] = (params, float(-np.mean(fold_scores)))
+            if record:
+                record.append(i, params, scores[i][1])
+            bar.update()
+    mean_rmse = np.array([scores[i][1] for i in range(len(candidates))])
+    if not np.any(np.isfinite(mean_rmse)):
+        raise CalibrationDataError(f"search {label}: no combination gave a finite RMSE")
+    best_index = int(np.nanargmin(mean_rmse))
+    best = candidates[best_index]
+    estimator = clone(base).set_params(**best).fit(x, y)
     sklearn_to_thesis = {v: k for k, v in THESIS_TO_SKLEARN.items()}
-    best = {k.removeprefix(prefix): v for k, v in search.best_params_.items()}
     params = {
-        sklearn_to_thesis[k]: (int(v) if sklearn_to_thesis[k] in _INTEGER else float(v))
+        sklearn_to_thesis[k.removeprefix(prefix)]: (
+            int(v) if sklearn_to_thesis[k.removeprefix(prefix)] in _INTEGER else float(v)
+        )
         for k, v in best.items()
     }
-    return TunedXGBoost(search.best_estimator_, params, float(-search.best_score_), log_target)
+    return TunedXGBoost(estimator, params, float(mean_rmse[best_index]), log_target)
+
+
+def _plain(value):
+    """A drawn hyper-parameter as a JSON-exact Python number (numpy scalars round-trip)."""
+    return int(value) if isinstance(value, (int, np.integer)) else float(value)
+
+
+def _search_key(x, y, groups, settings: SearchSettings, log_target: bool) -> str:
+    """SHA-256 of all that decides a search's scores (not its threads or processes)."""
+    import xgboost
+
+    digest = hashlib.sha256()
+    for array in (x, y, np.asarray(groups, dtype=np.int64)):
+        a = np.ascontiguousarray(array)
+        digest.update(str(a.shape).encode() + a.tobytes())
+    digest.update(
+        json.dumps(
+            {
+                "n_iter": settings.n_iter,
+                "cv_folds": settings.cv_folds,
+                "seed": settings.seed,
+                "ranges": {k: list(v) for k, v in sorted(settings.ranges.items())},
+                "log_target": log_target,
+                "xgboost": xgboost.__version__,
+            },
+            sort_keys=True,
+        ).encode()
+    )
+    return digest.hexdigest()
+
+
+@dataclass
+class SearchRecord:
+    """The JSON Lines record of one search: a header line with its key, then one line per
+    scored combination (``{"combination": i, "params": {...}, "cv_rmse": ...}``).
+
+    A line cut short by a kill is dropped on reading (the combination is scored again);
+    any other malformed line is an error, so a damaged record is not silently re-run.
+    """
+
+    path: Path
+    scores: dict[int, tuple[dict, float]]
+
+    @classmethod
+    def open(cls, folder: str | Path, label: str, key: str) -> SearchRecord:
+        path = Path(folder) / f"search-{label}-{key[:16]}.jsonl"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        scores: dict[int, tuple[dict, float]] = {}
+        if not path.exists() or path.stat().st_size == 0:
+            path.write_text(json.dumps({"key": key}) + "\n")
+            return cls(path, scores)
+        data = path.read_bytes()
+        lines = data.split(b"\n")
+        complete, tail = lines[:-1], lines[-1]
+        if tail:  # the last line has no newline: a write cut short
+            with path.open("r+b") as f:
+                f.truncate(len(data) - len(tail))
+        try:
+            header = json.loads(complete[0])
+            if header.get("key") != key:
+                raise ValueError(f"its key {header.get('key')!r} is not this search's")
+            for line in complete[1:]:
+                entry = json.loads(line)
+                scores[int(entry["combination"])] = (dict(entry["params"]), float(entry["cv_rmse"]))
+        except (IndexError, KeyError, TypeError, ValueError) as err:
+            raise CalibrationDataError(
+                f"search record {path} is damaged ({err}); move it away to search afresh"
+            ) from err
+        return cls(path, scores)
+
+    def append(self, combination: int, params: dict, cv_rmse: float) -> None:
+        line = {"combination": combination, "params": params, "cv_rmse": cv_rmse}
+        with self.path.open("a") as f:
+            f.write(json.dumps(line) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def fit_polynomial(features: np.ndarray, target: np.ndarray) -> PolynomialModel:
@@ -310,15 +451,20 @@ def fit_target(
     settings: SearchSettings,
     groups: np.ndarray | None = None,
     log_target: bool = False,
+    checkpoint: str | Path | None = None,
+    progress: bool = False,
+    label: str = "target",
 ) -> TargetFit:
     """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows
-    (``log_target``: XGBoost learns ln(target), :func:`tune_xgboost`; the polynomial baseline
-    is eq. 3.30 on the target itself)."""
+    (``log_target``, ``checkpoint``, ``progress``, ``label``: :func:`tune_xgboost`; the
+    polynomial baseline is eq. 3.30 on the target itself)."""
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
     groups = duplicate_groups(x) if groups is None else groups
-    tuned = tune_xgboost(x[train], y[train], settings, groups[train], log_target)
+    tuned = tune_xgboost(
+        x[train], y[train], settings, groups[train], log_target, checkpoint, progress, label
+    )
     polynomial = fit_polynomial(x[train], y[train])
     xgb_predicted = tuned.estimator.predict(x[test]).astype(np.float64)
     poly_predicted = polynomial.predict(x[test])

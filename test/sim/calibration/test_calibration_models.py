@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from conftest import SMALL_SEARCH
+from sklearn.model_selection import GroupKFold, RandomizedSearchCV
 
 from dragline_sim.calibration import CalibrationDataError, SearchSettings
 from dragline_sim.calibration.models import (
+    SearchRecord,
     duplicate_groups,
     fit_polynomial,
     fit_target,
+    make_xgboost,
     r2_score,
     rmse,
     search_space,
     train_test_indices,
+    tune_xgboost,
 )
 from dragline_sim.calibration.reference import CARET_XGBTREE_RANGES
 
@@ -114,3 +120,70 @@ def test_settings_and_too_few_rows_are_refused():
     x = np.arange(8.0).reshape(-1, 1)
     with pytest.raises(CalibrationDataError, match="folds"):
         fit_target(x, x[:, 0] ** 2, np.arange(6), np.arange(6, 8), SearchSettings(n_iter=1))
+
+
+def _search_rows(rows: int = 90):
+    rng = np.random.default_rng(3)
+    x = rng.uniform(size=(rows, 3))
+    y = np.exp(2.0 * x[:, 0]) + np.sin(6.0 * x[:, 1]) + 0.05 * rng.normal(size=rows)
+    return x, y, np.arange(rows) // 3  # three rows per group, like a triaxial point
+
+
+def test_the_search_picks_what_randomized_search_cv_picks():
+    """Reference: sklearn's RandomizedSearchCV over the same space, folds and seed."""
+    x, y, groups = _search_rows()
+    ours = tune_xgboost(x, y, SMALL_SEARCH, groups)
+    reference = RandomizedSearchCV(
+        make_xgboost(SMALL_SEARCH),
+        search_space(SMALL_SEARCH.ranges),
+        n_iter=SMALL_SEARCH.n_iter,
+        scoring="neg_root_mean_squared_error",
+        cv=GroupKFold(n_splits=SMALL_SEARCH.cv_folds, shuffle=True, random_state=SMALL_SEARCH.seed),
+        random_state=SMALL_SEARCH.seed,
+    ).fit(x, y, groups=groups)
+    assert ours.cv_rmse == pytest.approx(-reference.best_score_, rel=1e-12)
+    best = reference.best_params_
+    assert ours.params["nrounds"] == best["n_estimators"]
+    assert ours.params["eta"] == pytest.approx(best["learning_rate"], rel=1e-15)
+    np.testing.assert_allclose(ours.estimator.predict(x), reference.predict(x), rtol=1e-6)
+
+
+def test_a_killed_search_resumes_from_its_record_and_ends_the_same(tmp_path):
+    x, y, groups = _search_rows()
+    whole = tune_xgboost(x, y, SMALL_SEARCH, groups, checkpoint=tmp_path / "a", label="y")
+    (record,) = (tmp_path / "a").glob("search-y-*.jsonl")
+    lines = record.read_text().splitlines(keepends=True)
+    assert len(lines) == 1 + SMALL_SEARCH.n_iter
+    # a kill after two scored draws, in the middle of writing the third
+    cut = tmp_path / "b"
+    cut.mkdir()
+    (cut / record.name).write_text("".join(lines[:3]) + lines[3][:20])
+    resumed_record = SearchRecord.open(cut, "y", lines[0].split('"')[3])
+    assert sorted(resumed_record.scores) == [0, 1]
+    resumed = tune_xgboost(x, y, SMALL_SEARCH, groups, checkpoint=cut, label="y")
+    assert resumed.params == whole.params and resumed.cv_rmse == whole.cv_rmse
+    assert (cut / record.name).read_text() == record.read_text()
+    # a finished record: nothing is scored again, the recorded scores decide
+    entries = [json.loads(line) for line in lines[1:]]
+    for e in entries:
+        e["cv_rmse"] = 1e6 + (e["combination"] - 3) ** 2  # draw 3 is made the best
+    (cut / record.name).write_text(lines[0] + "".join(json.dumps(e) + "\n" for e in entries))
+    again = tune_xgboost(x, y, SMALL_SEARCH, groups, checkpoint=cut, label="y")
+    assert again.cv_rmse == 1e6
+    assert again.params["eta"] == entries[3]["params"]["learning_rate"]
+
+
+def test_a_damaged_or_foreign_search_record_is_refused(tmp_path):
+    x, y, groups = _search_rows()
+    tune_xgboost(x, y, SMALL_SEARCH, groups, checkpoint=tmp_path, label="y")
+    (record,) = tmp_path.glob("search-y-*.jsonl")
+    text = record.read_text()
+    record.write_text(text.replace('"cv_rmse"', '"cv_rsme"', 1))
+    with pytest.raises(CalibrationDataError, match="damaged"):
+        tune_xgboost(x, y, SMALL_SEARCH, groups, checkpoint=tmp_path, label="y")
+    assert record.read_text() == text.replace('"cv_rmse"', '"cv_rsme"', 1)  # kept as it was
+    # other data make another key, hence another file: the old record is left alone
+    tune_xgboost(x, y + 1.0, SMALL_SEARCH, groups, checkpoint=tmp_path, label="y")
+    assert len(list(tmp_path.glob("search-y-*.jsonl"))) == 2
+    with pytest.raises(CalibrationDataError, match="search_jobs"):
+        SearchSettings(search_jobs=0)

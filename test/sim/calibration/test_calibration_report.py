@@ -89,9 +89,18 @@ def test_cli_train_writes_one_report_with_the_appendix_b_refit(synthetic_dataset
     csv = write_dataset_csv(synthetic_dataset, tmp_path / "dataset.csv")
     code = main(
         ["train", str(csv), "--model", str(tmp_path / "model"), "--report",
-         str(tmp_path / "report"), "--appendix-b", "--combinations", "2", "--cv-folds", "2"]
+         str(tmp_path / "report"), "--appendix-b", "--combinations", "2", "--cv-folds", "2",
+         "--jobs", "2", "--no-progress"]
     )  # fmt: skip
     assert code == 0
+    # the resumable search records, one per learnt target, each a header and two draws
+    records = sorted((tmp_path / "model" / "search").glob("search-*.jsonl"))
+    assert [r.name.split("-")[1] for r in records] == [
+        "effective_modulus",
+        "friction",
+        "stiffness_ratio",
+    ]
+    assert all(len(r.read_text().splitlines()) == 3 for r in records)
     figures = json.loads((tmp_path / "report" / "figures.json").read_text())
     assert figures["dataset_rows"] == 300
     for section in (figures, figures["appendix_b"]):
