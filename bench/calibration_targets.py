@@ -1,6 +1,7 @@
 """Which scale XGBoost should learn each micro-parameter on: the value or its logarithm.
 
     .venv/bin/python bench/calibration_targets.py [RESULTS.jsonl] [--combinations 30]
+        [--earth-only]
 
 The sweep samples E* and mu log-uniformly (generate.STAGE_ONE). This fits the calibration
 model's XGBoost regressor for each target twice on the same grouped 80/20 split of the
@@ -12,7 +13,8 @@ each tuned by the same random search (fewer draws and folds than the thesis's
 E*; the thesis's Table 5.1 metric), the median relative error |predicted / actual - 1| over
 all held-out tests and over those with earth-material properties (generate.EARTH_MATERIAL,
 where formations are calibrated), and the polynomial baseline's figures beside them. Ends
-with one JSON line.
+with one JSON line. ``--earth-only`` splits, fits and scores the earth-like tests alone, as
+the thesis pruned its stage-one results to earth materials (3.2.3).
 """
 
 from __future__ import annotations
@@ -67,19 +69,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cv-folds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--targets", nargs="+", choices=TARGETS, default=list(TARGETS))
+    parser.add_argument(
+        "--earth-only",
+        action="store_true",
+        help="split, fit and score only the tests with earth-material properties",
+    )
     args = parser.parse_args(argv)
     dataset, provenance = dataset_from_results(args.results)
-    x = dataset_features(dataset).values
-    micro = np.column_stack([dataset.column(t) for t in TARGETS])
+    earth_rows = np.ones(dataset.rows, dtype=bool)
+    for name, (low, high) in EARTH_MATERIAL.items():
+        values = dataset.column(_COLUMNS[name])
+        earth_rows &= (values >= low) & (values <= high)
+    kept = earth_rows if args.earth_only else np.ones(dataset.rows, dtype=bool)
+
+    def column(name: str) -> np.ndarray:
+        return dataset.column(name)[kept]
+
+    x = dataset_features(dataset).values[kept]
+    micro = np.column_stack([column(t) for t in TARGETS])
     groups = duplicate_groups(x, micro)
     train, test = train_test_indices(groups, 0.2, args.seed)
-    earth = np.ones(len(test), dtype=bool)
-    for name, (low, high) in EARTH_MATERIAL.items():
-        values = dataset.column(_COLUMNS[name])[test]
-        earth &= (values >= low) & (values <= high)
+    earth = earth_rows[kept][test]
     settings = SearchSettings(n_iter=args.combinations, cv_folds=args.cv_folds, seed=args.seed)
     print(
-        f"{provenance['tests']} tests of {provenance['points']} points; held out "
+        f"{provenance['tests']} tests of {provenance['points']} points, {int(kept.sum())} "
+        f"used{' (earth-like only)' if args.earth_only else ''}; held out "
         f"{len(test)} tests ({int(earth.sum())} earth-like); search {args.combinations} x "
         f"{args.cv_folds}-fold"
     )
@@ -87,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     out: dict[str, dict] = {}
     for target in args.targets:
         unit, scale = TARGET_MODEL_UNITS[target]
-        y = dataset.column(target) / scale
+        y = column(target) / scale
         if np.ptp(y[train]) == 0:
             continue
         fit = fit_target(x, y, train, test, settings, groups)  # XGBoost on y, and the baseline
@@ -96,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             log = fit_target(x, y, train, test, settings, groups, log_target=True)
             rows["xgboost on ln"] = log.xgboost_predicted
         if target == "effective_modulus":
-            e_ym = dataset.column("youngs_modulus") / scale
+            e_ym = column("youngs_modulus") / scale
             ratio = fit_target(x, y / e_ym, train, test, settings, groups)
             rows["xgboost on E*/E_ym"] = ratio.xgboost_predicted * e_ym[test]
         rows["polynomial (eq. 3.30)"] = fit.polynomial_predicted

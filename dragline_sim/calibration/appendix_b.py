@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 from sklearn.model_selection import GroupKFold
 
-from dragline_sim.calibration.calibrator import LOG_TARGETS
+from dragline_sim.calibration.calibrator import LN_CANDIDATES
 from dragline_sim.calibration.errors import CalibrationDataError
 from dragline_sim.calibration.features import FeatureMatrix, thesis_features
 from dragline_sim.calibration.models import (
@@ -114,6 +114,8 @@ class AppendixBEvaluation:
         xgboost, polynomial: held-out (or pooled out-of-fold) scores per target, E* in GPa.
         actual, xgboost_predicted, polynomial_predicted: per target, the scored rows.
         hyper_parameters: per target, the tuned XGBoost parameters of each fit.
+        xgboost_learns: per target, the scale (``"value"`` or ``"ln"``) of each fit, chosen by
+            cross-validation as for our own dataset (:data:`.calibrator.LN_CANDIDATES`).
     """
 
     scheme: str
@@ -123,6 +125,7 @@ class AppendixBEvaluation:
     xgboost_predicted: Mapping[str, np.ndarray]
     polynomial_predicted: Mapping[str, np.ndarray]
     hyper_parameters: Mapping[str, tuple[Mapping[str, float], ...]]
+    xgboost_learns: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 def parse_appendix_b(text: str) -> AppendixBTable:
@@ -250,17 +253,28 @@ def evaluate_appendix_b(
         splits = list(folds.split(x, groups=groups))
         scheme = f"{outer_folds}-fold cross-validation"
     metrics: dict[str, dict[str, TargetMetrics]] = {"xgboost": {}, "polynomial": {}}
-    actual, xgb_pred, poly_pred, params = {}, {}, {}, {}
+    actual, xgb_pred, poly_pred, params, learns = {}, {}, {}, {}, {}
     for target, (true, _, _) in APPENDIX_B_TARGETS.items():
         y = table.column(true)
-        log = target in LOG_TARGETS  # the same pipeline as our own dataset's
-        fits = [fit_target(x, y, train, test, settings, groups, log) for train, test in splits]
+        choose = target in LN_CANDIDATES  # the same pipeline as our own dataset's
+        fits = [
+            fit_target(x, y, train, test, settings, groups, choose_scale=choose, label=target)
+            for train, test in splits
+        ]
         actual[target] = np.concatenate([f.actual for f in fits])
         xgb_pred[target] = np.concatenate([f.xgboost_predicted for f in fits])
         poly_pred[target] = np.concatenate([f.polynomial_predicted for f in fits])
         metrics["xgboost"][target] = score(actual[target], xgb_pred[target])
         metrics["polynomial"][target] = score(actual[target], poly_pred[target])
         params[target] = tuple(MappingProxyType(dict(f.xgboost.params)) for f in fits)
+        learns[target] = tuple("ln" if f.xgboost.log_target else "value" for f in fits)
     return AppendixBEvaluation(
-        scheme, metrics["xgboost"], metrics["polynomial"], actual, xgb_pred, poly_pred, params
+        scheme,
+        metrics["xgboost"],
+        metrics["polynomial"],
+        actual,
+        xgb_pred,
+        poly_pred,
+        params,
+        MappingProxyType(learns),
     )

@@ -3,11 +3,13 @@
 :func:`train_calibration_model` builds the ten thesis features of a triaxial dataset, holds out
 20 % of the rows and fits, per target (E*, mu and, beyond the thesis, which fixed k* = 1, k*),
 the tuned XGBoost regressor and the polynomial baseline (:mod:`.models`). E* is in GPa, as in
-the thesis; predictions come back in Pa. Beyond the thesis, XGBoost learns ln E*
-(:data:`LOG_TARGETS`): the sweep samples E* log-uniformly over three decades, and trees fitted
-to E* itself spend their splits on the stiff end, where the squared error is large, and are
-coarse where earth materials lie (``bench/calibration_targets.py`` prints the comparison).
-The polynomial baseline stays eq. 3.30 on E*.
+the thesis; predictions come back in Pa. Beyond the thesis, XGBoost's scale for E* and mu
+is chosen by cross-validation (:data:`LN_CANDIDATES`): the sweep samples both log-uniformly
+over two to three decades, and trees fitted to the value spend their splits where the squared
+error is large, at the high end, while trees on the logarithm are even in relative error
+(``bench/calibration_targets.py`` prints both). Each is searched on both scales and the one of
+lower mean CV RMSE on the training rows is kept. The polynomial baseline stays eq. 3.30 on
+the value.
 
 A saved model is a folder: one XGBoost JSON file per target (``<target>.xgboost.json``) and
 ``calibration_model.json`` with the feature names and units, the target units, the polynomial
@@ -63,7 +65,7 @@ __all__ = [
     "TARGET_MODEL_UNITS",
     "CalibrationModel",
     "CalibrationTraining",
-    "LOG_TARGETS",
+    "LN_CANDIDATES",
     "code_version",
     "load_calibration_model",
     "save_calibration_model",
@@ -82,10 +84,9 @@ TARGET_MODEL_UNITS = MappingProxyType(
         "rolling_friction": ("1", 1.0),
     }
 )
-#: targets whose XGBoost regressor learns ln(target); mu, also sampled log-uniformly, is not
-#: among them: its properties barely depend on it, so its model is mostly a conditional mean,
-#: whose squared error the linear scale minimises (bench/calibration_targets.py)
-LOG_TARGETS = frozenset({"effective_modulus"})
+#: targets (sampled log-uniformly) whose XGBoost is searched on the value and on ln(value);
+#: the lower mean cross-validated RMSE, scored on the value, wins (models.fit_target)
+LN_CANDIDATES = frozenset({"effective_modulus", "friction"})
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 _RATIO = "resilient_modulus / youngs_modulus"
 
@@ -218,6 +219,7 @@ def train_calibration_model(
     code: str | None = None,
     checkpoint: str | Path | None = None,
     progress: bool = False,
+    provenance: Mapping[str, Any] | None = None,
 ) -> CalibrationTraining:
     """Fit and evaluate the calibration model on a triaxial dataset (see module docstring).
 
@@ -228,6 +230,8 @@ def train_calibration_model(
         checkpoint: folder of the resumable search records, one per target
             (:func:`.models.tune_xgboost`); ``None`` keeps none.
         progress: a progress bar per target's search.
+        provenance: how the dataset was made (``dataset``'s JSON beside the CSV: results file,
+            points, tests, the selection of tests), recorded with the model as given.
     """
     settings = settings or SearchSettings()
     matrix = dataset_features(dataset)
@@ -243,7 +247,15 @@ def train_calibration_model(
     search = {"checkpoint": checkpoint, "progress": progress}
     fits = {
         t: fit_target(
-            matrix.values, y, train, test, settings, groups, t in LOG_TARGETS, **search, label=t
+            matrix.values,
+            y,
+            train,
+            test,
+            settings,
+            groups,
+            choose_scale=t in LN_CANDIDATES,
+            **search,
+            label=t,
         )
         for t, y in targets.items()
     }
@@ -256,6 +268,7 @@ def train_calibration_model(
             "source": dataset.source,
             "train_rows": int(len(train)),
             "test_rows": int(len(test)),
+            **({"provenance": dict(provenance)} if provenance else {}),
         },
         "search": {
             "n_iter": settings.n_iter,
@@ -304,6 +317,11 @@ def _target_record(target: str, fit: TargetFit) -> dict[str, Any]:
         "xgboost_learns": "ln" if fit.xgboost.log_target else "value",
         "hyper_parameters": dict(fit.xgboost.params),
         "cv_rmse": fit.xgboost.cv_rmse * scale,
+        **(
+            {"cv_rmse_by_scale": {k: v * scale for k, v in fit.xgboost.cv_rmse_by_scale.items()}}
+            if fit.xgboost.cv_rmse_by_scale
+            else {}
+        ),
         "polynomial": {
             "intercept": fit.polynomial.intercept,
             "coefficients": list(fit.polynomial.coefficients),

@@ -55,6 +55,24 @@ def _settings(args):
     )
 
 
+def _provenance_beside(csv_path: Path, rows: int) -> dict | None:
+    """The provenance `dataset` wrote beside a CSV (same name, .json), if it describes it."""
+    path = csv_path.with_suffix(".json")
+    if not path.is_file():
+        return None
+    try:
+        provenance = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        print(f"warning: {path} is not readable JSON ({err}); provenance not recorded",
+              file=sys.stderr)  # fmt: skip
+        return None
+    if not isinstance(provenance, dict) or provenance.get("tests") != rows:
+        print(f"warning: {path} does not describe {csv_path} ({rows} rows); provenance not "
+              "recorded", file=sys.stderr)  # fmt: skip
+        return None
+    return provenance
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dragline calibrate", description=__doc__.split("\n\n")[0]
@@ -78,7 +96,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     _search_options(appendix)
     train = sub.add_parser("train", help="train, score and save a model from a dataset CSV")
-    train.add_argument("dataset", help="CSV of triaxial results (see calibration/dataset.py)")
+    train.add_argument(
+        "dataset",
+        help="CSV of triaxial results (see calibration/dataset.py); the provenance `dataset` "
+        "wrote beside it (same name, .json) is recorded with the model and in the report",
+    )
     train.add_argument("--model", default="runs/calibration/model", help="model folder")
     train.add_argument("--report", default="docs/reports/calibration", help="report folder")
     train.add_argument(
@@ -128,6 +150,12 @@ def _parser() -> argparse.ArgumentParser:
         "--results", default=str(COMMITTED_RESULTS), help="JSON Lines of the sweep (committed)"
     )
     table.add_argument("--out", default="runs/calibration/dataset.csv")
+    table.add_argument(
+        "--earth-materials",
+        action="store_true",
+        help="only the tests with earth-material properties (E_ym and E_rm 0.01-10 GPa, nu "
+        "0.1-0.5, mu_f 0.26-3.7), as the thesis pruned its stage-one results (3.2.3)",
+    )
     predict = sub.add_parser("predict", help="micro-parameters for measured properties (SI)")
     predict.add_argument("model", help="model folder written by `train`")
     for name in ("youngs-modulus", "resilient-modulus", "poisson-ratio", "friction-coefficient"):
@@ -212,11 +240,13 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration.dataset import read_dataset_csv
             from dragline_sim.calibration.report import write_calibration_report
 
+            dataset = read_dataset_csv(args.dataset)
             training = train_calibration_model(
-                read_dataset_csv(args.dataset),
+                dataset,
                 _settings(args),
                 checkpoint=args.checkpoint or Path(args.model) / "search",
                 progress=not args.no_progress,
+                provenance=_provenance_beside(Path(args.dataset), dataset.rows),
             )
             save_calibration_model(training.model, args.model)
             appendix = {}
@@ -281,7 +311,9 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration import generate
             from dragline_sim.calibration.dataset import write_dataset_csv
 
-            dataset, provenance = generate.dataset_from_results(args.results)
+            dataset, provenance = generate.dataset_from_results(
+                args.results, earth_materials=args.earth_materials
+            )
             out = write_dataset_csv(dataset, args.out)
             generate.write_provenance(Path(out).with_suffix(".json"), provenance)
             print(json.dumps(provenance | {"csv": str(out)}, indent=2))

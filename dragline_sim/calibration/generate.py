@@ -205,9 +205,18 @@ def check_one_protocol(records: Sequence[dict], source: str | Path = "results") 
     return first
 
 
-def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, dict]:
+def dataset_from_results(
+    results_path: str | Path, earth_materials: bool = False
+) -> tuple[CalibrationDataset, dict]:
     """One row per finished test of the results file, and its provenance (points, tests,
-    core-seconds, the settings and the code version)."""
+    core-seconds, the settings and the code version).
+
+    ``earth_materials``: keep only the tests whose properties are those of earth materials
+    (:data:`EARTH_MATERIAL`), as the thesis pruned its stage-one results (3.2.3): the
+    formations the model calibrates are earth materials, and the sweep's far corners (E* up
+    to 100 GPa) would otherwise weigh most in a squared error. The provenance counts the
+    tests left out.
+    """
     from dragline_sim.calibration.calibrator import code_version
 
     records = load_results(results_path)
@@ -220,6 +229,7 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
     }  # fmt: skip
     wall = 0.0
     dropped = 0
+    outside = 0
     settings = check_one_protocol(records, results_path)
     versions: dict[str, int] = {}
     for record in records:
@@ -239,6 +249,9 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
             ):
                 dropped += 1  # a test whose curve gave no usable property
                 continue
+            if earth_materials and not is_earth_material(test):
+                outside += 1
+                continue
             for name, value in zip(columns, values, strict=True):
                 columns[name].append(value)
     if not columns["friction"]:
@@ -249,6 +262,12 @@ def dataset_from_results(results_path: str | Path) -> tuple[CalibrationDataset, 
         "points": len(records),
         "tests": len(columns["friction"]),
         "tests_dropped": dropped,
+        "selection": (
+            {"earth_materials": {k: list(v) for k, v in EARTH_MATERIAL.items()}}
+            if earth_materials
+            else "all tests"
+        ),
+        "tests_outside_selection": outside,
         "core_seconds": wall,
         "settings": settings,
         "points_by_code_version": versions,

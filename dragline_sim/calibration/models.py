@@ -31,7 +31,7 @@ import hashlib
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -154,13 +154,16 @@ class TunedXGBoost:
     """The refitted best regressor, its Table 3.1 parameters and its mean cross-validated RMSE.
 
     ``estimator`` predicts the target (for a log target, a ``TransformedTargetRegressor``
-    around the trees); ``log_target``: whether the trees learnt ln(target).
+    around the trees); ``log_target``: whether the trees learnt ln(target);
+    ``cv_rmse_by_scale``: where both scales were searched (:func:`fit_target`'s
+    ``choose_scale``), the best mean CV RMSE of each (``"value"``, ``"ln"``).
     """
 
     estimator: XGBRegressor | TransformedTargetRegressor
     params: Mapping[str, float]
     cv_rmse: float
     log_target: bool = False
+    cv_rmse_by_scale: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def regressor(self) -> XGBRegressor:
@@ -454,17 +457,31 @@ def fit_target(
     checkpoint: str | Path | None = None,
     progress: bool = False,
     label: str = "target",
+    choose_scale: bool = False,
 ) -> TargetFit:
     """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows
     (``log_target``, ``checkpoint``, ``progress``, ``label``: :func:`tune_xgboost`; the
-    polynomial baseline is eq. 3.30 on the target itself)."""
+    polynomial baseline is eq. 3.30 on the target itself).
+
+    ``choose_scale``: search XGBoost on the target and on ln(target) and keep the one of lower
+    mean cross-validated RMSE on the training rows (the held-out rows play no part); the
+    ln search's record is labelled ``<label>.ln``. ``log_target`` is then ignored."""
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
     groups = duplicate_groups(x) if groups is None else groups
-    tuned = tune_xgboost(
-        x[train], y[train], settings, groups[train], log_target, checkpoint, progress, label
-    )
+
+    def search(log: bool, name: str) -> TunedXGBoost:
+        return tune_xgboost(
+            x[train], y[train], settings, groups[train], log, checkpoint, progress, name
+        )
+
+    if choose_scale:
+        searches = {"value": search(False, label), "ln": search(True, f"{label}.ln")}
+        by_scale = {scale: t.cv_rmse for scale, t in searches.items()}
+        tuned = replace(min(searches.values(), key=lambda t: t.cv_rmse), cv_rmse_by_scale=by_scale)
+    else:
+        tuned = search(log_target, label)
     polynomial = fit_polynomial(x[train], y[train])
     xgb_predicted = tuned.estimator.predict(x[test]).astype(np.float64)
     poly_predicted = polynomial.predict(x[test])

@@ -5,10 +5,14 @@ is constant), :func:`calibration_markdown` writes the tables (E* in GPa, as the 
 :func:`write_calibration_report` writes all of it into a folder.
 
 ``figures.json`` keys: ``units``; from a trained model ``dataset_rows``, ``train_rows``,
-``test_rows``, ``dataset_sha256``, ``code_version``, ``hyper_parameters``, ``xgboost_learns``
-(target -> ``"ln"`` or ``"value"``, the scale its trees learnt) and ``xgboost`` /
+``test_rows``, ``dataset_sha256``, ``dataset_provenance`` (where ``dataset`` wrote it beside
+the CSV: results file, points, tests, selection), ``code_version``, ``hyper_parameters``,
+``xgboost_learns``
+(target -> ``"ln"`` or ``"value"``, the scale its trees learnt), ``xgboost_cv_rmse_by_scale``
+(target -> scale -> the best mean CV RMSE, SI, where both scales were searched) and ``xgboost`` /
 ``polynomial`` (target -> ``{"rmse", "r2"}`` on the held-out rows); from an Appendix B re-fit
-``appendix_b`` (``rows``, ``unique_rows``, ``scheme``, ``xgboost``, ``polynomial`` and
+``appendix_b`` (``rows``, ``unique_rows``, ``scheme``, ``xgboost_learns`` (target -> the scale
+of each fit), ``xgboost``, ``polynomial`` and
 ``thesis_printed_predictions``); always ``thesis_table_5_1``.
 """
 
@@ -42,6 +46,7 @@ from dragline_sim.calibration.plots import (
     plot_predicted_vs_actual,
 )
 from dragline_sim.calibration.reference import TABLE_5_1
+from dragline_sim.symbols import THESIS_SYMBOLS
 
 __all__ = [
     "PDP_FEATURES",
@@ -58,6 +63,7 @@ _LABELS = {
     "stiffness_ratio": "k*",
     "rolling_friction": "mu_r",
 }
+_SYMBOLS = {name: symbol for symbol, name in THESIS_SYMBOLS.items()}
 # Figures 5.9-5.12: the property whose partial dependence each shows.
 PDP_FEATURES = {
     "fric_coeff": "mu_f",
@@ -94,10 +100,20 @@ def calibration_figures(
             "train_rows": int(len(training.train_index)),
             "test_rows": int(len(training.test_index)),
             "dataset_sha256": meta["dataset"]["sha256"],
+            **(
+                {"dataset_provenance": meta["dataset"]["provenance"]}
+                if "provenance" in meta["dataset"]
+                else {}
+            ),
             "code_version": meta["code_version"],
             "hyper_parameters": {t: dict(f.xgboost.params) for t, f in training.fits.items()},
             "xgboost_learns": {
                 t: "ln" if f.xgboost.log_target else "value" for t, f in training.fits.items()
+            },
+            "xgboost_cv_rmse_by_scale": {
+                t: {k: v * TARGET_MODEL_UNITS[t][1] for k, v in f.xgboost.cv_rmse_by_scale.items()}
+                for t, f in training.fits.items()
+                if f.xgboost.cv_rmse_by_scale
             },
             "fixed_targets": dict(training.model.fixed),
             **_by_model(
@@ -108,7 +124,10 @@ def calibration_figures(
             ),
         }
     if appendix is not None:
-        section: dict[str, Any] = {"scheme": appendix.scheme}
+        section: dict[str, Any] = {
+            "scheme": appendix.scheme,
+            "xgboost_learns": {t: list(v) for t, v in appendix.xgboost_learns.items()},
+        }
         if appendix_table is not None:
             x = appendix_b_features(appendix_table).values
             section |= {
@@ -148,14 +167,31 @@ def _table(
     return [*lines, ""]
 
 
-def _learns_sentence(learns: Mapping[str, str]) -> str:
-    logs = [_LABELS[t] for t, scale in learns.items() if scale == "ln"]
-    if not logs:
-        return ""
-    return (
-        f" XGBoost learns the logarithm of {', '.join(logs)} (its RMSE is scored on the value); "
-        "the polynomial baseline is eq. 3.30 on the value."
-    )
+def _learns_sentence(learns: Mapping[str, str], by_scale: Mapping[str, Mapping] | None) -> str:
+    """Which scale XGBoost learnt each target on, and the CV RMSE that chose it."""
+    by_scale = by_scale or {}
+    chosen = []
+    for target, scores in by_scale.items():
+        unit, factor = ("GPa", 1e9) if target == "effective_modulus" else ("", 1.0)
+        cv = ", ".join(
+            f"{k} {v / factor:.4g}{' ' + unit if unit else ''}" for k, v in scores.items()
+        )
+        chosen.append(
+            f"{_SYMBOLS[target]} on {'ln' if learns.get(target) == 'ln' else 'the value'} ({cv})"
+        )
+    logs = [_SYMBOLS[t] for t, scale in learns.items() if scale == "ln" and t not in by_scale]
+    text = ""
+    if chosen:
+        text += (
+            " XGBoost's scale was chosen by the mean cross-validated RMSE on the training rows: "
+            + "; ".join(chosen)
+            + "."
+        )
+    if logs:
+        text += f" XGBoost learns the logarithm of {', '.join(logs)}."
+    if text:
+        text += " RMSE is scored on the value; the polynomial baseline is eq. 3.30 on the value."
+    return text
 
 
 def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()) -> str:
@@ -168,7 +204,10 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
             f"{figures['test_rows']} held out), sha256 `{figures['dataset_sha256'][:16]}`, code "
             f"`{figures['code_version']}`. Rows are held out by triaxial point (the tests that "
             "share micro-parameters stay on one side of the split and of every fold)."
-            + _learns_sentence(figures.get("xgboost_learns", {})),
+            + _provenance_sentence(figures.get("dataset_provenance"))
+            + _learns_sentence(
+                figures.get("xgboost_learns", {}), figures.get("xgboost_cv_rmse_by_scale", {})
+            ),
             "",
             *_table(
                 "Held-out rows beside the thesis's Table 5.1",
@@ -192,7 +231,8 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
         columns["Table 5.1"] = thesis
         rows = f"{b['rows']} rows ({b['unique_rows']} distinct)" if "rows" in b else "rows"
         lines += [
-            f"Appendix B: {rows}; features without the resilient modulus (Appendix B has none).",
+            f"Appendix B: {rows}; features without the resilient modulus (Appendix B has none)."
+            + _appendix_learns(b.get("xgboost_learns", {})),
             "The thesis's fric PolyReg column repeats its emod PolyReg column, so its polynomial",
             "fric scores (and Table 5.1's) score E* predictions against mu.",
             "",
@@ -200,6 +240,30 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
         ]
     lines += [f"![{Path(p).stem}]({Path(p).name})" for p in plots]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def _provenance_sentence(provenance: Mapping[str, Any] | None) -> str:
+    if not provenance:
+        return ""
+    outside = provenance.get("tests_outside_selection", 0)
+    made = provenance.get("tests", 0) + outside
+    text = (
+        f" The rows are tests of `{Path(str(provenance.get('results', '?'))).name}`: "
+        f"{provenance.get('points', '?')} triaxial points, {made} usable tests"
+    )
+    if (
+        isinstance(provenance.get("selection"), dict)
+        and "earth_materials" in provenance["selection"]
+    ):
+        text += f", of which the {provenance.get('tests')} with earth-material properties are kept"
+    return text + "."
+
+
+def _appendix_learns(learns: Mapping[str, list[str]]) -> str:
+    logs = [_SYMBOLS[t] for t, scales in learns.items() if "ln" in scales]
+    if not logs:
+        return ""
+    return f" XGBoost learnt ln {', ln '.join(logs)} (chosen by CV; scored on the value)."
 
 
 def _to_json(value: Any) -> Any:

@@ -14,7 +14,7 @@ from dragline_sim.calibration import (
     load_calibration_model,
     save_calibration_model,
 )
-from dragline_sim.calibration.calibrator import MODEL_FILE, code_version
+from dragline_sim.calibration.calibrator import LN_CANDIDATES, MODEL_FILE, code_version
 
 PROPERTIES = {"youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient"}
 
@@ -80,13 +80,27 @@ def test_save_load_round_trip_gives_identical_predictions(
         [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.xgboost]
     )
     assert loaded.fixed == model.fixed
-    # E* is learnt as ln E*: recorded, and a file without the record reads as the value
-    assert loaded.log_targets == model.log_targets == {"effective_modulus"}
-    assert record["targets"]["effective_modulus"]["xgboost_learns"] == "ln"
-    assert record["targets"]["friction"]["xgboost_learns"] == "value"
-    del record["targets"]["friction"]["xgboost_learns"]
+    # the scale of each target's trees (E* and mu: chosen by CV) is recorded and read back
+    fits = small_training.fits
+    chosen = {t for t, f in fits.items() if f.xgboost.log_target}
+    assert loaded.log_targets == model.log_targets == chosen
+    for target, fit in fits.items():
+        entry = record["targets"][target]
+        assert entry["xgboost_learns"] == ("ln" if target in chosen else "value")
+        by_scale = fit.xgboost.cv_rmse_by_scale
+        assert set(by_scale) == ({"value", "ln"} if target in LN_CANDIDATES else set())
+        if by_scale:  # the lower CV RMSE won, recorded in SI
+            assert fit.xgboost.cv_rmse == min(by_scale.values())
+            scale = 1e9 if target == "effective_modulus" else 1.0
+            assert entry["cv_rmse_by_scale"]["ln"] == pytest.approx(by_scale["ln"] * scale)
+    # a file without the record reads as the value
+    entry = record["targets"]["friction"]
+    entry["xgboost_learns"] = "ln"
     path.write_text(json.dumps(record))
-    assert load_calibration_model(tmp_path / "model").log_targets == {"effective_modulus"}
+    assert "friction" in load_calibration_model(tmp_path / "model").log_targets
+    del entry["xgboost_learns"]
+    path.write_text(json.dumps(record))
+    assert "friction" not in load_calibration_model(tmp_path / "model").log_targets
     record["targets"]["friction"]["xgboost_learns"] = "sqrt"
     path.write_text(json.dumps(record))
     with pytest.raises(CalibrationModelFileError, match="'friction' cannot be loaded.*sqrt"):

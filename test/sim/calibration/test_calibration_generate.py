@@ -100,3 +100,31 @@ def test_a_results_file_mixing_two_protocols_is_refused() -> None:
     assert generate.check_one_protocol([]) is None
     with pytest.raises(ConfigError, match=r"max_axial_strain is 0.15 in 1 points, 0.05 in 1"):
         generate.check_one_protocol([record(), record(max_axial_strain=0.05)], "f.jsonl")
+
+
+def test_the_dataset_keeps_only_earth_material_tests_when_asked(tmp_path) -> None:
+    """Reference: the thesis's earth-material ranges (3.2.3), on hand-made records."""
+    earth = {"youngs_modulus_pa": 3e8, "resilient_modulus_pa": 3.3e8, "poisson_ratio": 0.3,
+             "friction_coefficient": 0.8}  # fmt: skip
+    stiff = dict(earth, youngs_modulus_pa=2e10)  # E_ym above 10 GPa
+    bulging = dict(earth, poisson_ratio=0.55)  # nu above 0.5
+    settings = {"max_axial_strain": 0.15, "particle_count": 1000, "rolling_friction": 0.5}
+
+    def record(key, tests):
+        result = {"effective_modulus_pa": 1e9, "friction": 0.5, "stiffness_ratio": 1.0,
+                  "settings": settings, "tests": tests, "wall_time_s": 1.0}  # fmt: skip
+        return {"key": key, "params": {}, "result": result, "error": None}
+
+    results = tmp_path / "r.jsonl"
+    lines = [record("a", [earth, stiff, earth]), record("b", [bulging, earth, earth])]
+    results.write_text("".join(json.dumps(r) + "\n" for r in lines))
+    everything, provenance = generate.dataset_from_results(results)
+    assert everything.rows == 6 and provenance["selection"] == "all tests"
+    kept, provenance = generate.dataset_from_results(results, earth_materials=True)
+    assert kept.rows == 4 and provenance["tests_outside_selection"] == 2
+    assert provenance["selection"]["earth_materials"]["poisson_ratio"] == [0.1, 0.5]
+    assert np.all(kept.youngs_modulus == 3e8) and np.all(kept.poisson_ratio == 0.3)
+    out = tmp_path / "d.csv"
+    assert calibrate_main(["dataset", "--results", str(results), "--out", str(out),
+                           "--earth-materials"]) == 0  # fmt: skip
+    assert read_dataset_csv(out).rows == 4

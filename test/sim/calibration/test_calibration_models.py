@@ -71,9 +71,10 @@ def test_a_log_target_halves_the_relative_error_over_three_decades():
     x = rng.uniform(size=(400, 2))
     y = 10.0 ** (3.0 * x[:, 0]) * (1.0 + 0.2 * x[:, 1])
     train, test = np.arange(300), np.arange(300, 400)
-    errors = {}
+    errors, cv = {}, {}
     for log in (False, True):
         fit = fit_target(x, y, train, test, SMALL_SEARCH, log_target=log)
+        cv[log] = fit.xgboost.cv_rmse
         assert fit.xgboost.log_target is log
         assert fit.xgboost.estimator.predict(x[test]) == pytest.approx(fit.xgboost_predicted)
         errors[log] = np.median(np.abs(fit.xgboost_predicted / y[test] - 1.0))
@@ -82,6 +83,12 @@ def test_a_log_target_halves_the_relative_error_over_three_decades():
                 np.exp(fit.xgboost.regressor.predict(x[test])), fit.xgboost_predicted, rtol=1e-5
             )
     assert errors[True] < 0.5 * errors[False], errors
+    # choose_scale runs both searches and keeps the lower CV RMSE (not the held-out rows')
+    chosen = fit_target(x, y, train, test, SMALL_SEARCH, choose_scale=True)
+    by_scale = chosen.xgboost.cv_rmse_by_scale
+    assert by_scale == pytest.approx({"value": cv[False], "ln": cv[True]}, rel=1e-12)
+    assert chosen.xgboost.log_target is (cv[True] < cv[False])
+    assert chosen.xgboost.cv_rmse == min(cv.values())
     with pytest.raises(CalibrationDataError, match="> 0"):
         fit_target(x, y - 2.0, train, test, SMALL_SEARCH, log_target=True)
 

@@ -38,10 +38,11 @@ def test_figures_hold_held_out_and_appendix_scores(small_training, appendix):
     )
     assert figures["units"]["effective_modulus"] == "Pa"
     assert figures["xgboost_learns"] == {
-        "effective_modulus": "ln",
-        "friction": "value",
-        "stiffness_ratio": "value",
+        t: "ln" if f.xgboost.log_target else "value" for t, f in small_training.fits.items()
     }
+    assert figures["xgboost_learns"]["stiffness_ratio"] == "value"  # not a candidate for ln
+    assert set(figures["xgboost_cv_rmse_by_scale"]) == {"effective_modulus", "friction"}
+    assert set(figures["appendix_b"]["xgboost_learns"]) == {"effective_modulus", "friction"}
     b = figures["appendix_b"]
     assert (b["rows"], b["unique_rows"]) == (163, 148)
     printed = b["thesis_printed_predictions"]["xgboost"]["effective_modulus"]["rmse"]
@@ -58,7 +59,9 @@ def test_report_folder(small_training, appendix, tmp_path):
     assert "1.6072 | 0.5413" in markdown  # Table 5.1's XGBoost emod, beside ours
     assert "4.0000 | -43.4603" in markdown
     assert "held out by triaxial point" in markdown
-    assert "XGBoost learns the logarithm of E* (GPa)" in markdown
+    assert "scale was chosen by the mean cross-validated RMSE" in markdown
+    e_star = figures["xgboost_cv_rmse_by_scale"]["effective_modulus"]
+    assert f"value {e_star['value'] / 1e9:.4g} GPa, ln {e_star['ln'] / 1e9:.4g} GPa" in markdown
     pngs = {name for name in paths if name not in ("figures", "markdown")}
     assert {"pred_friction", "gains_effective_modulus", "learning_stiffness_ratio"} <= pngs
     assert {
@@ -87,22 +90,30 @@ def test_cli_train_writes_one_report_with_the_appendix_b_refit(synthetic_dataset
     from dragline_sim.calibration.cli import main
 
     csv = write_dataset_csv(synthetic_dataset, tmp_path / "dataset.csv")
+    provenance = {"results": "r.jsonl", "points": 100, "tests": 300, "tests_outside_selection": 12,
+                  "selection": {"earth_materials": {"poisson_ratio": [0.1, 0.5]}}}  # fmt: skip
+    (tmp_path / "dataset.json").write_text(json.dumps(provenance))  # as `dataset` writes it
     code = main(
         ["train", str(csv), "--model", str(tmp_path / "model"), "--report",
          str(tmp_path / "report"), "--appendix-b", "--combinations", "2", "--cv-folds", "2",
          "--jobs", "2", "--no-progress"]
     )  # fmt: skip
     assert code == 0
-    # the resumable search records, one per learnt target, each a header and two draws
+    # the resumable search records, one per learnt target and scale, a header and two draws
     records = sorted((tmp_path / "model" / "search").glob("search-*.jsonl"))
     assert [r.name.split("-")[1] for r in records] == [
         "effective_modulus",
+        "effective_modulus.ln",
         "friction",
+        "friction.ln",
         "stiffness_ratio",
     ]
     assert all(len(r.read_text().splitlines()) == 3 for r in records)
     figures = json.loads((tmp_path / "report" / "figures.json").read_text())
     assert figures["dataset_rows"] == 300
+    assert figures["dataset_provenance"] == provenance
+    markdown = (tmp_path / "report" / "calibration.md").read_text()
+    assert "100 triaxial points, 312 usable tests, of which the 300 with earth-material" in markdown
     for section in (figures, figures["appendix_b"]):
         for model in ("xgboost", "polynomial"):
             assert {"effective_modulus", "friction"} <= set(section[model])
@@ -112,3 +123,18 @@ def test_cli_train_writes_one_report_with_the_appendix_b_refit(synthetic_dataset
         for name in ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
     }
     assert {"effective_modulus", "friction"} <= set(model.predict(properties))
+
+
+def test_a_provenance_that_does_not_describe_the_csv_is_not_recorded(tmp_path, capsys):
+    from dragline_sim.calibration.cli import _provenance_beside
+
+    csv = tmp_path / "d.csv"
+    assert _provenance_beside(csv, 10) is None  # none beside it
+    (tmp_path / "d.json").write_text('{"tests": 9}')
+    assert _provenance_beside(csv, 10) is None
+    assert "does not describe" in capsys.readouterr().err
+    (tmp_path / "d.json").write_text('{"tests": 10')
+    assert _provenance_beside(csv, 10) is None
+    assert "not readable JSON" in capsys.readouterr().err
+    (tmp_path / "d.json").write_text('{"tests": 10}')
+    assert _provenance_beside(csv, 10) == {"tests": 10}
