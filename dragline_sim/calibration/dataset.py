@@ -152,8 +152,10 @@ def read_dataset_csv(path: str | Path) -> CalibrationDataset:
 
 
 def write_dataset_csv(dataset: CalibrationDataset, path: str | Path) -> Path:
-    """Write ``dataset`` as CSV with a units comment line; floats round-trip exactly."""
+    """Write ``dataset`` as CSV with a units comment line; floats round-trip exactly. The
+    folder is made if missing."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     names = list(COLUMN_UNITS)
     with path.open("w", newline="") as f:
         f.write("# units: " + ", ".join(f"{n} [{u}]" for n, u in COLUMN_UNITS.items()) + "\n")

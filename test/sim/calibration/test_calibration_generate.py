@@ -124,7 +124,7 @@ def test_the_dataset_keeps_only_earth_material_tests_when_asked(tmp_path) -> Non
     assert kept.rows == 4 and provenance["tests_outside_selection"] == 2
     assert provenance["selection"]["earth_materials"]["poisson_ratio"] == [0.1, 0.5]
     assert np.all(kept.youngs_modulus == 3e8) and np.all(kept.poisson_ratio == 0.3)
-    out = tmp_path / "d.csv"
+    out = tmp_path / "new folder" / "d.csv"  # made if missing
     assert calibrate_main(["dataset", "--results", str(results), "--out", str(out),
                            "--earth-materials"]) == 0  # fmt: skip
     assert read_dataset_csv(out).rows == 4
