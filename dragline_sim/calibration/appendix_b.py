@@ -26,7 +26,7 @@ from types import MappingProxyType
 import numpy as np
 from sklearn.model_selection import GroupKFold
 
-from dragline_sim.calibration.calibrator import LN_CANDIDATES
+from dragline_sim.calibration.calibrator import LN_CANDIDATES, RELATIVE_TARGETS
 from dragline_sim.calibration.errors import CalibrationDataError
 from dragline_sim.calibration.features import FeatureMatrix, thesis_features
 from dragline_sim.calibration.models import (
@@ -114,8 +114,8 @@ class AppendixBEvaluation:
         xgboost, polynomial: held-out (or pooled out-of-fold) scores per target, E* in GPa.
         actual, xgboost_predicted, polynomial_predicted: per target, the scored rows.
         hyper_parameters: per target, the tuned XGBoost parameters of each fit.
-        xgboost_learns: per target, the scale (``"value"`` or ``"ln"``) of each fit, chosen by
-            cross-validation as for our own dataset (:data:`.calibrator.LN_CANDIDATES`).
+        xgboost_learns: per target, the scale (``"value"`` or ``"ln"``) of each fit, chosen as
+            for our own dataset (:data:`.calibrator.RELATIVE_TARGETS`, ``LN_CANDIDATES``).
     """
 
     scheme: str
@@ -256,9 +256,12 @@ def evaluate_appendix_b(
     actual, xgb_pred, poly_pred, params, learns = {}, {}, {}, {}, {}
     for target, (true, _, _) in APPENDIX_B_TARGETS.items():
         y = table.column(true)
-        choose = target in LN_CANDIDATES  # the same pipeline as our own dataset's
+        pipeline = {  # the same as our own dataset's
+            "choose_scale": target in LN_CANDIDATES,
+            "score_on_ln": target in RELATIVE_TARGETS,
+        }
         fits = [
-            fit_target(x, y, train, test, settings, groups, choose_scale=choose, label=target)
+            fit_target(x, y, train, test, settings, groups, label=target, **pipeline)
             for train, test in splits
         ]
         actual[target] = np.concatenate([f.actual for f in fits])

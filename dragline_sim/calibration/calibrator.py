@@ -3,13 +3,23 @@
 :func:`train_calibration_model` builds the ten thesis features of a triaxial dataset, holds out
 20 % of the rows and fits, per target (E*, mu and, beyond the thesis, which fixed k* = 1, k*),
 the tuned XGBoost regressor and the polynomial baseline (:mod:`.models`). E* is in GPa, as in
-the thesis; predictions come back in Pa. Beyond the thesis, XGBoost's scale for E* and mu
-is chosen by cross-validation (:data:`LN_CANDIDATES`): the sweep samples both log-uniformly
-over two to three decades, and trees fitted to the value spend their splits where the squared
-error is large, at the high end, while trees on the logarithm are even in relative error
-(``bench/calibration_targets.py`` prints both). Each is searched on both scales and the one of
-lower mean CV RMSE on the training rows is kept. The polynomial baseline stays eq. 3.30 on
-the value.
+the thesis; predictions come back in Pa. The polynomial baseline stays eq. 3.30 on the value.
+
+Beyond the thesis, the scale each XGBoost learns and is searched on:
+
+- E* (:data:`RELATIVE_TARGETS`) is learnt as ln(E*) and its search is scored by the RMSE of
+  ln, a relative error. The sweep samples E* log-uniformly over three decades, and trees
+  fitted to the value spend their splits where the squared error is large, at the stiff end:
+  with the value search's pick (min_child_weight 20, gamma 5 GPa^2) no split can part 0.5
+  from 1 GPa, so a soft formation got the E* of its stiffer neighbours. The Rangal round trip
+  showed it (its E_ym came out 13.6 % too stiff and E_sm 24.7 %, beyond Table 3.4's 8.21 and
+  4.46 %); scored on ln, the held-out relative error of E* fell from 0.41 to 0.13 while its
+  RMSE on the value rose from 2.3 to 2.7 GPa (the polynomial's: 3.5). A formation's
+  calibration is judged in percent (Table 3.4), so this is the error that matters.
+- mu (:data:`LN_CANDIDATES`) is searched on the value and on ln, each scored on the value,
+  and the lower mean CV RMSE on the training rows wins. Its relative error is no guide: above
+  mu of about one the properties hardly change (sliding gives way to rolling), and scored on
+  ln its held-out RMSE rose above the polynomial's (17.4 against 16.2).
 
 A saved model is a folder: one XGBoost JSON file per target (``<target>.xgboost.json``) and
 ``calibration_model.json`` with the feature names and units, the target units, the polynomial
@@ -66,6 +76,7 @@ __all__ = [
     "CalibrationModel",
     "CalibrationTraining",
     "LN_CANDIDATES",
+    "RELATIVE_TARGETS",
     "code_version",
     "load_calibration_model",
     "save_calibration_model",
@@ -84,9 +95,12 @@ TARGET_MODEL_UNITS = MappingProxyType(
         "rolling_friction": ("1", 1.0),
     }
 )
-#: targets (sampled log-uniformly) whose XGBoost is searched on the value and on ln(value);
-#: the lower mean cross-validated RMSE, scored on the value, wins (models.fit_target)
-LN_CANDIDATES = frozenset({"effective_modulus", "friction"})
+#: targets whose XGBoost learns ln(value) and is searched for the lowest RMSE of ln, a
+#: relative error (models.fit_target's score_on_ln; module docstring)
+RELATIVE_TARGETS = frozenset({"effective_modulus"})
+#: targets whose XGBoost is searched on the value and on ln(value); the lower mean
+#: cross-validated RMSE, scored on the value, wins (models.fit_target's choose_scale)
+LN_CANDIDATES = frozenset({"friction"})
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 _RATIO = "resilient_modulus / youngs_modulus"
 
@@ -254,6 +268,7 @@ def train_calibration_model(
             settings,
             groups,
             choose_scale=t in LN_CANDIDATES,
+            score_on_ln=t in RELATIVE_TARGETS,
             **search,
             label=t,
         )
@@ -316,7 +331,11 @@ def _target_record(target: str, fit: TargetFit) -> dict[str, Any]:
         "xgboost_file": f"{target}.xgboost.json",
         "xgboost_learns": "ln" if fit.xgboost.log_target else "value",
         "hyper_parameters": dict(fit.xgboost.params),
-        "cv_rmse": fit.xgboost.cv_rmse * scale,
+        **(
+            {"cv_scored_on": "ln", "cv_rmse_ln": fit.xgboost.cv_rmse}
+            if fit.xgboost.scored_on_ln
+            else {"cv_rmse": fit.xgboost.cv_rmse * scale}
+        ),
         **(
             {"cv_rmse_by_scale": {k: v * scale for k, v in fit.xgboost.cv_rmse_by_scale.items()}}
             if fit.xgboost.cv_rmse_by_scale

@@ -204,6 +204,11 @@ def _parser() -> argparse.ArgumentParser:
         "--out", default="runs/calibration/round_trip", help="folder for round_trip.json/.md"
     )
     formation.add_argument(
+        "--checkpoint",
+        help="results file of the round trip's triaxial points (default: OUT/triaxial_points"
+        ".jsonl); a rerun reads the finished ones back instead of running them again",
+    )
+    formation.add_argument(
         "--figures",
         help="a report's figures.json to add rangal_error_pct_before/_after to (e.g. "
         "docs/reports/calibration/figures.json, written by `train`)",
@@ -350,6 +355,7 @@ def _formation(args) -> int:
         round_trip_markdown,
         triaxial_properties,
     )
+    from dragline_sim.sweep import load_results
 
     if args.threads:
         numba.set_num_threads(args.threads)
@@ -380,19 +386,22 @@ def _formation(args) -> int:
     samples = None
     if args.refine == "secant" and args.refinements:
         from dragline_sim.calibration.generate import point_samples
-        from dragline_sim.sweep import load_results
 
         samples = point_samples(load_results(args.results))
+    out = Path(args.out)
+    checkpoint = Path(args.checkpoint) if args.checkpoint else out / "triaxial_points.jsonl"
+    finished = len(load_results(checkpoint)) if checkpoint.exists() else 0
+    if finished:
+        print(f"{finished} finished triaxial points in {checkpoint} are read back, not rerun")
     steps = round_trip(
         target,
         model.predict,
-        triaxial_properties(**settings),
+        triaxial_properties(checkpoint=checkpoint, **settings),
         refinements=args.refinements,
         progress=report,
         method=args.refine,
         samples=samples,
     )
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "model": str(args.model),
@@ -402,6 +411,7 @@ def _formation(args) -> int:
         "refine": args.refine,
         "results": args.results if samples is not None else None,
         "triaxial_settings": settings,
+        "checkpoint": str(checkpoint),
         "outside_training": outside,
     }
     (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")

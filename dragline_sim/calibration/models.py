@@ -6,7 +6,8 @@
   (:data:`~dragline_sim.calibration.reference.CARET_XGBTREE_RANGES`, which hold every value of
   Appendix A). The best combination is refitted on all training rows. With ``log_target`` the
   trees learn the logarithm of a positive target (sklearn ``TransformedTargetRegressor``); the
-  search still scores, and the estimator still predicts, the target itself.
+  search still scores, and the estimator still predicts, the target itself, unless
+  ``score_on_ln`` asks for the RMSE of the logarithm (a relative error) as the search's score.
 * Polynomial regression (:func:`fit_polynomial`), eqs. 3.30-3.31: a model linear in the feature
   set, ``w^T x + b``, whose features already hold the squares and the product term (Table 3.2 has
   one weight per feature and an intercept, no further powers), fitted for the least-squares loss
@@ -156,7 +157,9 @@ class TunedXGBoost:
     ``estimator`` predicts the target (for a log target, a ``TransformedTargetRegressor``
     around the trees); ``log_target``: whether the trees learnt ln(target);
     ``cv_rmse_by_scale``: where both scales were searched (:func:`fit_target`'s
-    ``choose_scale``), the best mean CV RMSE of each (``"value"``, ``"ln"``).
+    ``choose_scale``), the best mean CV RMSE of each (``"value"``, ``"ln"``);
+    ``scored_on_ln``: the search scored the RMSE of ln(target), and ``cv_rmse`` is that
+    (dimensionless), not an RMSE of the target.
     """
 
     estimator: XGBRegressor | TransformedTargetRegressor
@@ -164,6 +167,7 @@ class TunedXGBoost:
     cv_rmse: float
     log_target: bool = False
     cv_rmse_by_scale: Mapping[str, float] = field(default_factory=dict)
+    scored_on_ln: bool = False
 
     @property
     def regressor(self) -> XGBRegressor:
@@ -284,6 +288,7 @@ def tune_xgboost(
     checkpoint: str | Path | None = None,
     progress: bool = False,
     label: str = "target",
+    score_on_ln: bool = False,
 ) -> TunedXGBoost:
     """Random search with grouped k-fold CV scored by RMSE; the best is refitted on all rows.
 
@@ -301,6 +306,8 @@ def tune_xgboost(
             ``None`` keeps nothing.
         progress: a progress bar over the combinations.
         label: names the search in the bar and the record's file name.
+        score_on_ln: with ``log_target``, score each combination by the RMSE of ln(target)
+            (the trees' own scale: a relative error) instead of the RMSE of the target.
 
     A constant target (the thesis's k* = 1) needs no search: one tree gives back the constant.
     """
@@ -309,13 +316,17 @@ def tune_xgboost(
         return TunedXGBoost(make_xgboost(settings, n_estimators=1).fit(x, y), {}, 0.0)
     if log_target and not np.all(y > 0):
         raise CalibrationDataError("a log target needs every value > 0")
+    if score_on_ln and not log_target:
+        raise CalibrationDataError("score_on_ln scores the trees' ln scale: it needs log_target")
     if len(np.unique(groups)) < settings.cv_folds:
         raise CalibrationDataError(
             f"{len(np.unique(groups))} distinct training rows cannot make {settings.cv_folds} "
             "folds: lower cv_folds or add rows"
         )
-    prefix = "regressor__" if log_target else ""
-    base = log_target_regressor(make_xgboost(settings)) if log_target else make_xgboost(settings)
+    # scored on ln, the search is a plain one on ln(y); the best is then wrapped to predict y
+    prefix = "regressor__" if log_target and not score_on_ln else ""
+    base = log_target_regressor(make_xgboost(settings)) if prefix else make_xgboost(settings)
+    y_searched = np.log(y) if score_on_ln else y
     space = {prefix + k: v for k, v in search_space(settings.ranges).items()}
     candidates = [
         {k: _plain(v) for k, v in c.items()}
@@ -324,7 +335,7 @@ def tune_xgboost(
     cv = GroupKFold(n_splits=settings.cv_folds, shuffle=True, random_state=settings.seed)
     record = None
     if checkpoint is not None:
-        key = _search_key(x, y, groups, settings, log_target)
+        key = _search_key(x, y, groups, settings, log_target, score_on_ln)
         record = SearchRecord.open(checkpoint, label, key)
     scores = record.scores if record else {}
     bar = tqdm(
@@ -341,7 +352,7 @@ def tune_xgboost(
                     )
                 continue
             fold_scores = cross_val_score(
-                clone(base).set_params(**params), x, y, groups=groups, cv=cv,
+                clone(base).set_params(**params), x, y_searched, groups=groups, cv=cv,
                 scoring="neg_root_mean_squared_error", n_jobs=settings.search_jobs,
             )  # fmt: skip
             scores[i] = (params, float(-np.mean(fold_scores)))
@@ -353,7 +364,8 @@ def tune_xgboost(
         raise CalibrationDataError(f"search {label}: no combination gave a finite RMSE")
     best_index = int(np.nanargmin(mean_rmse))
     best = candidates[best_index]
-    estimator = clone(base).set_params(**best).fit(x, y)
+    estimator = clone(base).set_params(**best)
+    estimator = (log_target_regressor(estimator) if score_on_ln else estimator).fit(x, y)
     sklearn_to_thesis = {v: k for k, v in THESIS_TO_SKLEARN.items()}
     params = {
         sklearn_to_thesis[k.removeprefix(prefix)]: (
@@ -361,7 +373,9 @@ def tune_xgboost(
         )
         for k, v in best.items()
     }
-    return TunedXGBoost(estimator, params, float(mean_rmse[best_index]), log_target)
+    return TunedXGBoost(
+        estimator, params, float(mean_rmse[best_index]), log_target, scored_on_ln=score_on_ln
+    )
 
 
 def _plain(value):
@@ -369,7 +383,9 @@ def _plain(value):
     return int(value) if isinstance(value, (int, np.integer)) else float(value)
 
 
-def _search_key(x, y, groups, settings: SearchSettings, log_target: bool) -> str:
+def _search_key(
+    x, y, groups, settings: SearchSettings, log_target: bool, score_on_ln: bool = False
+) -> str:
     """SHA-256 of all that decides a search's scores (not its threads or processes)."""
     import xgboost
 
@@ -385,6 +401,7 @@ def _search_key(x, y, groups, settings: SearchSettings, log_target: bool) -> str
                 "seed": settings.seed,
                 "ranges": {k: list(v) for k, v in sorted(settings.ranges.items())},
                 "log_target": log_target,
+                **({"scored_on": "ln"} if score_on_ln else {}),  # earlier keys unchanged
                 "xgboost": xgboost.__version__,
             },
             sort_keys=True,
@@ -458,6 +475,7 @@ def fit_target(
     progress: bool = False,
     label: str = "target",
     choose_scale: bool = False,
+    score_on_ln: bool = False,
 ) -> TargetFit:
     """Tune and fit both regressors on ``train`` rows and score them on ``test`` rows
     (``log_target``, ``checkpoint``, ``progress``, ``label``: :func:`tune_xgboost`; the
@@ -465,7 +483,11 @@ def fit_target(
 
     ``choose_scale``: search XGBoost on the target and on ln(target) and keep the one of lower
     mean cross-validated RMSE on the training rows (the held-out rows play no part); the
-    ln search's record is labelled ``<label>.ln``. ``log_target`` is then ignored."""
+    ln search's record is labelled ``<label>.ln``. ``log_target`` is then ignored.
+
+    ``score_on_ln``: XGBoost learns ln(target) and its search scores the RMSE of ln (a
+    relative error); the record is labelled ``<label>.ln_scored``. The held-out metrics stay
+    on the target, as for the other options."""
     x, y = np.asarray(features, dtype=np.float64), np.asarray(target, dtype=np.float64)
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
@@ -476,7 +498,12 @@ def fit_target(
             x[train], y[train], settings, groups[train], log, checkpoint, progress, name
         )
 
-    if choose_scale:
+    if score_on_ln:
+        tuned = tune_xgboost(
+            x[train], y[train], settings, groups[train], True, checkpoint, progress,
+            f"{label}.ln_scored", score_on_ln=True,
+        )  # fmt: skip
+    elif choose_scale:
         searches = {"value": search(False, label), "ln": search(True, f"{label}.ln")}
         by_scale = {scale: t.cv_rmse for scale, t in searches.items()}
         tuned = replace(min(searches.values(), key=lambda t: t.cv_rmse), cv_rmse_by_scale=by_scale)

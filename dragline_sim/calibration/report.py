@@ -8,7 +8,8 @@ is constant), :func:`calibration_markdown` writes the tables (E* in GPa, as the 
 ``test_rows``, ``dataset_sha256``, ``dataset_provenance`` (where ``dataset`` wrote it beside
 the CSV: results file, points, tests, selection), ``code_version``, ``hyper_parameters``,
 ``xgboost_learns``
-(target -> ``"ln"`` or ``"value"``, the scale its trees learnt), ``xgboost_cv_rmse_by_scale``
+(target -> ``"ln"`` or ``"value"``, the scale its trees learnt), ``xgboost_scored_on_ln`` (the
+targets whose search scored the RMSE of ln), ``xgboost_cv_rmse_by_scale``
 (target -> scale -> the best mean CV RMSE, SI, where both scales were searched) and ``xgboost`` /
 ``polynomial`` (target -> ``{"rmse", "r2"}`` on the held-out rows); from an Appendix B re-fit
 ``appendix_b`` (``rows``, ``unique_rows``, ``scheme``, ``xgboost_learns`` (target -> the scale
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +111,9 @@ def calibration_figures(
             "xgboost_learns": {
                 t: "ln" if f.xgboost.log_target else "value" for t, f in training.fits.items()
             },
+            "xgboost_scored_on_ln": sorted(
+                t for t, f in training.fits.items() if f.xgboost.scored_on_ln
+            ),
             "xgboost_cv_rmse_by_scale": {
                 t: {k: v * TARGET_MODEL_UNITS[t][1] for k, v in f.xgboost.cv_rmse_by_scale.items()}
                 for t, f in training.fits.items()
@@ -167,20 +171,36 @@ def _table(
     return [*lines, ""]
 
 
-def _learns_sentence(learns: Mapping[str, str], by_scale: Mapping[str, Mapping] | None) -> str:
+def _learns_sentence(
+    learns: Mapping[str, str],
+    by_scale: Mapping[str, Mapping] | None,
+    scored_on_ln: Sequence[str] = (),
+) -> str:
     """Which scale XGBoost learnt each target on, and the CV RMSE that chose it."""
     by_scale = by_scale or {}
     chosen = []
     for target, scores in by_scale.items():
-        unit, factor = ("GPa", 1e9) if target == "effective_modulus" else ("", 1.0)
+        unit, factor = TARGET_MODEL_UNITS[target]
+        unit = "" if unit == "1" else unit
         cv = ", ".join(
             f"{k} {v / factor:.4g}{' ' + unit if unit else ''}" for k, v in scores.items()
         )
         chosen.append(
             f"{_SYMBOLS[target]} on {'ln' if learns.get(target) == 'ln' else 'the value'} ({cv})"
         )
-    logs = [_SYMBOLS[t] for t, scale in learns.items() if scale == "ln" and t not in by_scale]
+    relative = [_SYMBOLS[t] for t in scored_on_ln]
+    logs = [
+        _SYMBOLS[t]
+        for t, scale in learns.items()
+        if scale == "ln" and t not in by_scale and t not in scored_on_ln
+    ]
     text = ""
+    if relative:
+        text += (
+            f" XGBoost learns the logarithm of {', '.join(relative)} and its search is scored "
+            "by the RMSE of the logarithm, a relative error (a formation's calibration is "
+            "judged in percent, Table 3.4)."
+        )
     if chosen:
         text += (
             " XGBoost's scale was chosen by the mean cross-validated RMSE on the training rows: "
@@ -190,7 +210,10 @@ def _learns_sentence(learns: Mapping[str, str], by_scale: Mapping[str, Mapping] 
     if logs:
         text += f" XGBoost learns the logarithm of {', '.join(logs)}."
     if text:
-        text += " RMSE is scored on the value; the polynomial baseline is eq. 3.30 on the value."
+        text += (
+            " Held-out RMSE is on the value for every target; the polynomial baseline is eq. "
+            "3.30 on the value."
+        )
     return text
 
 
@@ -206,7 +229,9 @@ def calibration_markdown(figures: Mapping[str, Any], plots: tuple[str, ...] = ()
             "share micro-parameters stay on one side of the split and of every fold)."
             + _provenance_sentence(figures.get("dataset_provenance"))
             + _learns_sentence(
-                figures.get("xgboost_learns", {}), figures.get("xgboost_cv_rmse_by_scale", {})
+                figures.get("xgboost_learns", {}),
+                figures.get("xgboost_cv_rmse_by_scale", {}),
+                figures.get("xgboost_scored_on_ln", ()),
             ),
             "",
             *_table(

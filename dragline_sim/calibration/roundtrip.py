@@ -26,8 +26,11 @@ formation``).
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Literal
 
@@ -239,22 +242,38 @@ def best_step(steps: list[RoundTripStep]) -> RoundTripStep:
 
 
 def triaxial_properties(
-    pressures_pa=(1e6, 2e6, 3e6), seed: int = 0, **settings: Any
+    pressures_pa=(1e6, 2e6, 3e6),
+    seed: int = 0,
+    checkpoint: str | Path | None = None,
+    **settings: Any,
 ) -> Callable[[Mapping[str, float]], dict[str, float]]:
     """The simulator for :func:`round_trip`: one triaxial point (``run_triaxial_point``) at
     the given micro-parameters, its properties averaged over the pressures. ``settings``:
-    TriaxialSettings overrides (e.g. ``particle_count``)."""
+    TriaxialSettings overrides (e.g. ``particle_count``).
+
+    With ``checkpoint`` (a sweep results file) each point is a one-task sweep
+    (:func:`dragline_sim.sweep.run_sweep`) keyed by a digest of its arguments: a finished
+    point is read back instead of run again, so a killed round trip resumes where it stopped
+    (the simulation is deterministic for a seed, so the answer is the same).
+    """
     from dragline_sim.triaxial.experiment import run_triaxial_point
 
+    def arguments(parameters: Mapping[str, float]) -> dict[str, Any]:
+        return {
+            "effective_modulus_pa": float(parameters["effective_modulus"]),
+            "friction": float(parameters["friction"]),
+            "stiffness_ratio": float(parameters.get("stiffness_ratio", 1.0)),
+            "pressures_pa": [float(p) for p in pressures_pa],
+            "seed": int(seed),
+            **{"rolling_friction": float(parameters.get("rolling_friction", 0.0)), **settings},
+        }
+
     def simulate(parameters: Mapping[str, float]) -> dict[str, float]:
-        point = run_triaxial_point(
-            effective_modulus_pa=parameters["effective_modulus"],
-            friction=parameters["friction"],
-            stiffness_ratio=parameters.get("stiffness_ratio", 1.0),
-            pressures_pa=pressures_pa,
-            seed=seed,
-            **{"rolling_friction": parameters.get("rolling_friction", 0.0), **settings},
-        )
+        kwargs = arguments(parameters)
+        if checkpoint is None:
+            point = run_triaxial_point(**kwargs)
+        else:
+            point = _checkpointed_point(run_triaxial_point, kwargs, Path(checkpoint))
         mean = point["mean"]
         return {
             "youngs_modulus": mean["youngs_modulus_pa"],
@@ -264,6 +283,20 @@ def triaxial_properties(
         }
 
     return simulate
+
+
+def _checkpointed_point(run_point, kwargs: dict[str, Any], path: Path) -> dict[str, Any]:
+    """``run_point(**kwargs)`` through a one-task sweep on ``path``; its result."""
+    from dragline_sim.sweep import Task, load_results, run_sweep
+
+    digest = hashlib.sha256(json.dumps(kwargs, sort_keys=True).encode()).hexdigest()[:16]
+    task = Task(f"round-trip-{digest}", kwargs)
+    records = run_sweep(run_point, [task], path, workers=1, progress=False)
+    if records:
+        return records[0]["result"]
+    failed = [r for r in load_results(path, include_failed=True) if r["key"] == task.key]
+    error = failed[-1].get("error") if failed else "no record written"
+    raise CalibrationDataError(f"the triaxial point {kwargs} failed: {error}")
 
 
 _LABELS = {

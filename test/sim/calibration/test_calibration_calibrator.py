@@ -14,7 +14,12 @@ from dragline_sim.calibration import (
     load_calibration_model,
     save_calibration_model,
 )
-from dragline_sim.calibration.calibrator import LN_CANDIDATES, MODEL_FILE, code_version
+from dragline_sim.calibration.calibrator import (
+    LN_CANDIDATES,
+    MODEL_FILE,
+    RELATIVE_TARGETS,
+    code_version,
+)
 
 PROPERTIES = {"youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient"}
 
@@ -80,7 +85,7 @@ def test_save_load_round_trip_gives_identical_predictions(
         [MODEL_FILE] + [f"{t}.xgboost.json" for t in model.xgboost]
     )
     assert loaded.fixed == model.fixed
-    # the scale of each target's trees (E* and mu: chosen by CV) is recorded and read back
+    # the scale of each target's trees (mu: chosen by CV; E*: ln) is recorded and read back
     fits = small_training.fits
     chosen = {t for t, f in fits.items() if f.xgboost.log_target}
     assert loaded.log_targets == model.log_targets == chosen
@@ -93,6 +98,11 @@ def test_save_load_round_trip_gives_identical_predictions(
             assert fit.xgboost.cv_rmse == min(by_scale.values())
             scale = 1e9 if target == "effective_modulus" else 1.0
             assert entry["cv_rmse_by_scale"]["ln"] == pytest.approx(by_scale["ln"] * scale)
+        # E*: learnt on ln and searched for the lowest RMSE of ln, recorded as such
+        assert fit.xgboost.scored_on_ln is (target in RELATIVE_TARGETS)
+        if target in RELATIVE_TARGETS:
+            assert entry["xgboost_learns"] == "ln" and entry["cv_scored_on"] == "ln"
+            assert entry["cv_rmse_ln"] == fit.xgboost.cv_rmse and "cv_rmse" not in entry
     # a file without the record reads as the value
     entry = record["targets"]["friction"]
     entry["xgboost_learns"] = "ln"

@@ -93,6 +93,35 @@ def test_a_log_target_halves_the_relative_error_over_three_decades():
         fit_target(x, y - 2.0, train, test, SMALL_SEARCH, log_target=True)
 
 
+def test_a_search_scored_on_ln_is_a_plain_search_on_ln_y():
+    """score_on_ln: the CV score is the RMSE of ln y (a relative error), the winner is the
+    combination a plain search on ln y picks (independent: the same search, run by hand on
+    ln y), and the estimator still predicts y. On y = 10^(3 u) its relative error is no worse
+    than the value-scored log fit's."""
+    rng = np.random.default_rng(5)
+    x = rng.uniform(size=(300, 2))
+    y = 10.0 ** (3.0 * x[:, 0]) * (1.0 + 0.2 * x[:, 1])
+    train, test = np.arange(240), np.arange(240, 300)
+    groups = np.arange(300)
+    relative = fit_target(x, y, train, test, SMALL_SEARCH, groups, score_on_ln=True)
+    assert relative.xgboost.scored_on_ln and relative.xgboost.log_target
+    plain = tune_xgboost(x[train], np.log(y[train]), SMALL_SEARCH, groups[train])
+    assert relative.xgboost.params == plain.params
+    assert relative.xgboost.cv_rmse == pytest.approx(plain.cv_rmse, rel=1e-12)
+    np.testing.assert_allclose(
+        relative.xgboost_predicted, np.exp(plain.estimator.predict(x[test])), rtol=1e-5
+    )
+    on_value = fit_target(x, y, train, test, SMALL_SEARCH, groups, log_target=True)
+    assert not on_value.xgboost.scored_on_ln
+
+    def median_relative(fit):
+        return np.median(np.abs(fit.xgboost_predicted / y[test] - 1.0))
+
+    assert median_relative(relative) <= 1.05 * median_relative(on_value)
+    with pytest.raises(CalibrationDataError, match="needs log_target"):
+        tune_xgboost(x, y, SMALL_SEARCH, groups, score_on_ln=True)
+
+
 def test_search_space_spans_the_caret_ranges():
     space = search_space(CARET_XGBTREE_RANGES)
     rng = np.random.default_rng(0)

@@ -41,7 +41,9 @@ def test_figures_hold_held_out_and_appendix_scores(small_training, appendix):
         t: "ln" if f.xgboost.log_target else "value" for t, f in small_training.fits.items()
     }
     assert figures["xgboost_learns"]["stiffness_ratio"] == "value"  # not a candidate for ln
-    assert set(figures["xgboost_cv_rmse_by_scale"]) == {"effective_modulus", "friction"}
+    assert set(figures["xgboost_cv_rmse_by_scale"]) == {"friction"}
+    assert figures["xgboost_scored_on_ln"] == ["effective_modulus"]  # a relative error
+    assert figures["xgboost_learns"]["effective_modulus"] == "ln"
     assert set(figures["appendix_b"]["xgboost_learns"]) == {"effective_modulus", "friction"}
     b = figures["appendix_b"]
     assert (b["rows"], b["unique_rows"]) == (163, 148)
@@ -60,8 +62,9 @@ def test_report_folder(small_training, appendix, tmp_path):
     assert "4.0000 | -43.4603" in markdown
     assert "held out by triaxial point" in markdown
     assert "scale was chosen by the mean cross-validated RMSE" in markdown
-    e_star = figures["xgboost_cv_rmse_by_scale"]["effective_modulus"]
-    assert f"value {e_star['value'] / 1e9:.4g} GPa, ln {e_star['ln'] / 1e9:.4g} GPa" in markdown
+    mu = figures["xgboost_cv_rmse_by_scale"]["friction"]
+    assert f"value {mu['value']:.4g}, ln {mu['ln']:.4g}" in markdown
+    assert "logarithm of E* and its search is scored by the RMSE of the logarithm" in markdown
     pngs = {name for name in paths if name not in ("figures", "markdown")}
     assert {"pred_friction", "gains_effective_modulus", "learning_stiffness_ratio"} <= pngs
     assert {
@@ -102,8 +105,7 @@ def test_cli_train_writes_one_report_with_the_appendix_b_refit(synthetic_dataset
     # the resumable search records, one per learnt target and scale, a header and two draws
     records = sorted((tmp_path / "model" / "search").glob("search-*.jsonl"))
     assert [r.name.split("-")[1] for r in records] == [
-        "effective_modulus",
-        "effective_modulus.ln",
+        "effective_modulus.ln_scored",
         "friction",
         "friction.ln",
         "stiffness_ratio",

@@ -162,12 +162,10 @@ def test_cli_round_trip_runs_the_real_triaxial_lab(small_training, tmp_path, cap
     save_calibration_model(small_training.model, tmp_path / "model")
     out = tmp_path / "trip"
     figures = tmp_path / "report" / "figures.json"
-    code = main(
-        ["formation", str(tmp_path / "model"), "--refinements", "0", "--particles", "300",
-         "--setting", "inertial_number=5e-4", "--setting", "max_axial_strain=0.05",
-         "--out", str(out), "--figures", str(figures)]
-    )  # fmt: skip
-    assert code == 0
+    argv = ["formation", str(tmp_path / "model"), "--refinements", "0", "--particles", "300",
+            "--setting", "inertial_number=5e-4", "--setting", "max_axial_strain=0.05",
+            "--out", str(out), "--figures", str(figures)]  # fmt: skip
+    assert main(argv) == 0
     written = json.loads(figures.read_text())
     assert set(written["rangal_error_pct_before"]) == set(roundtrip.TABLE_3_4)
     assert written["rangal_error_pct_after"] == written["rangal_error_pct_before"]  # one step
@@ -186,3 +184,10 @@ def test_cli_round_trip_runs_the_real_triaxial_lab(small_training, tmp_path, cap
     assert reason.startswith("friction_coefficient = 0.87 is outside the training data's 0.25")
     assert f"warning: {reason}" in captured.err
     assert "outside the model's training data" in markdown
+    # the point was checkpointed: a rerun reads it back instead of running it again
+    checkpoint = out / "triaxial_points.jsonl"
+    (stored,) = checkpoint.read_text().splitlines()
+    assert main(argv) == 0
+    assert "1 finished triaxial points" in capsys.readouterr().out
+    assert checkpoint.read_text().splitlines() == [stored]
+    assert json.loads((out / "round_trip.json").read_text())["steps"] == record["steps"]
