@@ -31,7 +31,11 @@ from dragline_sim.calibration.appendix_b import (
     appendix_b_features,
     thesis_prediction_scores,
 )
-from dragline_sim.calibration.calibrator import TARGET_MODEL_UNITS, CalibrationTraining
+from dragline_sim.calibration.calibrator import (
+    RELATIVE_TARGETS,
+    TARGET_MODEL_UNITS,
+    CalibrationTraining,
+)
 from dragline_sim.calibration.dataset import COLUMN_UNITS, TARGETS
 from dragline_sim.calibration.evaluation import (
     cumulative_gains,
@@ -285,10 +289,18 @@ def _provenance_sentence(provenance: Mapping[str, Any] | None) -> str:
 
 
 def _appendix_learns(learns: Mapping[str, list[str]]) -> str:
-    logs = [_SYMBOLS[t] for t, scales in learns.items() if "ln" in scales]
-    if not logs:
-        return ""
-    return f" XGBoost learnt ln {', ln '.join(logs)} (chosen by CV; scored on the value)."
+    """How XGBoost learnt each target in the Appendix B re-fit (the calibrator's pipeline)."""
+    parts = []
+    for target, scales in learns.items():
+        if "ln" not in scales:
+            continue
+        how = (
+            "its search scored by the RMSE of ln, as for our dataset"
+            if target in RELATIVE_TARGETS
+            else "chosen by CV; scored on the value"
+        )
+        parts.append(f"ln {_SYMBOLS[target]} ({how})")
+    return f" XGBoost learnt {'; '.join(parts)}." if parts else ""
 
 
 def _to_json(value: Any) -> Any:

@@ -42,6 +42,7 @@ from dragline_sim.calibration.features import thesis_poisson_ratio, thesis_shear
 
 __all__ = [
     "PROPERTIES",
+    "SCORED",
     "TABLE_3_4",
     "RoundTripStep",
     "best_step",
