@@ -12,9 +12,9 @@ Beyond the thesis, the scale each XGBoost learns and is searched on:
   fitted to the value spend their splits where the squared error is large, at the stiff end:
   with the value search's pick (min_child_weight 20, gamma 5 GPa^2) no split can part 0.5
   from 1 GPa, so a soft formation got the E* of its stiffer neighbours. The Rangal round trip
-  showed it (its E_ym came out 13.6 % too stiff and E_sm 24.7 %, beyond Table 3.4's 8.21 and
-  4.46 %); scored on ln, the held-out relative error of E* fell from 0.41 to 0.13 while its
-  RMSE on the value rose from 2.3 to 2.7 GPa (the polynomial's: 3.5). A formation's
+  showed it (its E_ym came out 16.3 % too stiff and E_sm 28.8 %, beyond Table 3.4's 8.21 and
+  4.46 %); scored on ln, the held-out RMSE of ln E* fell from 0.38 to 0.13 while its RMSE on
+  the value rose from 2.3 to 2.7 GPa (the polynomial's: 3.5). A formation's
   calibration is judged in percent (Table 3.4), so this is the error that matters.
 - mu (:data:`LN_CANDIDATES`) is searched on the value and on ln, each scored on the value,
   and the lower mean CV RMSE on the training rows wins. Its relative error is no guide: above

@@ -255,7 +255,7 @@ def triaxial_properties(
     With ``checkpoint`` (a sweep results file) each point is a one-task sweep
     (:func:`dragline_sim.sweep.run_sweep`) keyed by a digest of its arguments: a finished
     point is read back instead of run again, so a killed round trip resumes where it stopped
-    (the simulation is deterministic for a seed, so the answer is the same).
+    and goes on from the points it had.
     """
     from dragline_sim.triaxial.experiment import run_triaxial_point
 
