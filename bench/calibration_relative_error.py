@@ -6,8 +6,8 @@
 calibration is judged in percent (Table 3.4), and E* spans three decades, so this also prints
 the RMSE of ln(predicted / actual) and the median |predicted / actual - 1|, over all held-out
 tests and over the soft ones (E_ym below 1 GPa, where the Rangal formation's 0.28 GPa lies).
-The held-out rows are those ``train`` held out: the same grouped 80/20 split of the dataset
-(the default split settings). Each MODEL is a folder written by ``train``, e.g. the committed
+The held-out rows are those ``train`` held out (``calibrator.held_out_split`` with the default
+split settings). Each MODEL is a folder written by ``train``, e.g. the committed
 ``docs/reports/calibration/model`` beside one of an earlier commit. Ends with one JSON line.
 """
 
@@ -24,14 +24,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dragline_sim.calibration.calibrator import load_calibration_model  # noqa: E402
-from dragline_sim.calibration.dataset import TARGETS, read_dataset_csv  # noqa: E402
-from dragline_sim.calibration.features import dataset_features  # noqa: E402
-from dragline_sim.calibration.models import (  # noqa: E402
-    SearchSettings,
-    duplicate_groups,
-    train_test_indices,
+from dragline_sim.calibration.calibrator import (  # noqa: E402
+    TARGET_MODEL_UNITS,
+    held_out_split,
+    load_calibration_model,
 )
+from dragline_sim.calibration.dataset import read_dataset_csv  # noqa: E402
 
 PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 SOFT_PA = 1e9
@@ -51,10 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("models", nargs="+", help="model folders written by `train`")
     args = parser.parse_args(argv)
     dataset = read_dataset_csv(args.dataset)
-    settings = SearchSettings()
-    matrix = dataset_features(dataset)
-    groups = duplicate_groups(matrix.values, np.column_stack([dataset.column(t) for t in TARGETS]))
-    _, test = train_test_indices(groups, settings.test_fraction, settings.seed)
+    _, _, _, test = held_out_split(dataset)
     properties = {p: dataset.column(p)[test] for p in PROPERTIES}
     soft = properties["youngs_modulus"] < SOFT_PA
     print(f"{len(test)} held-out tests, {int(soft.sum())} with E_ym < {SOFT_PA / 1e9:g} GPa")
@@ -65,11 +60,11 @@ def main(argv: list[str] | None = None) -> int:
         out[folder] = {}
         for target in model.xgboost:
             actual = dataset.column(target)[test]
-            scale = 1e9 if target == "effective_modulus" else 1.0
+            unit, scale = TARGET_MODEL_UNITS[target]
             every = _scores(actual / scale, predicted[target] / scale)
             softer = _scores(actual[soft] / scale, predicted[target][soft] / scale)
             out[folder][target] = {"all": every, "soft": softer}
-            unit = " GPa" if scale != 1.0 else ""
+            unit = "" if unit == "1" else f" {unit}"
             cells = [
                 f"{name}: RMSE {s['rmse']:.4g}{unit}, RMSE of ln {s.get('rmse_ln', nan):.3g}, "
                 f"median |rel| {s.get('median_relative', nan):.3g}"

@@ -1,14 +1,15 @@
 """Which scale XGBoost should learn each micro-parameter on: the value or its logarithm.
 
     .venv/bin/python bench/calibration_targets.py [RESULTS.jsonl] [--combinations 30]
-        [--earth-only]
+        [--earth-only] [--targets ...] [--jobs 2]
 
 The sweep samples E* and mu log-uniformly (generate.STAGE_ONE). This fits the calibration
-model's XGBoost regressor for each target twice on the same grouped 80/20 split of the
-results' tests (a point's three tests on one side), once on the target and once on its
-logarithm (and E* a third time as the dimensionless E* / E_ym, multiplied back by the test's
-E_ym: by dimensional analysis E_ym is E* times a function of the dimensionless parameters),
-each tuned by the same random search (fewer draws and folds than the thesis's
+model's XGBoost regressor for each target on the same grouped 80/20 split of the results'
+tests (a point's three tests on one side): on the target; for E* and mu also on its
+logarithm, once searched for the lowest RMSE of the value and once for the lowest RMSE of ln
+(the calibrator's E*); and E* once more as the dimensionless E* / E_ym, multiplied back by the
+test's E_ym (by dimensional analysis E_ym is E* times a function of the dimensionless
+parameters); each tuned by the same random search (fewer draws and folds than the thesis's
 200 x 10, to keep the run short), and prints per target and scale the held-out RMSE (GPa for
 E*; the thesis's Table 5.1 metric), the median relative error |predicted / actual - 1| over
 all held-out tests and over those with earth-material properties (generate.EARTH_MATERIAL,
@@ -68,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--combinations", type=int, default=30, help="random-search draws")
     parser.add_argument("--cv-folds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=1, help="processes scoring a draw's folds")
     parser.add_argument("--targets", nargs="+", choices=TARGETS, default=list(TARGETS))
     parser.add_argument(
         "--earth-only",
@@ -90,14 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     groups = duplicate_groups(x, micro)
     train, test = train_test_indices(groups, 0.2, args.seed)
     earth = earth_rows[kept][test]
-    settings = SearchSettings(n_iter=args.combinations, cv_folds=args.cv_folds, seed=args.seed)
+    settings = SearchSettings(
+        n_iter=args.combinations, cv_folds=args.cv_folds, seed=args.seed, search_jobs=args.jobs
+    )
     print(
         f"{provenance['tests']} tests of {provenance['points']} points, {int(kept.sum())} "
         f"used{' (earth-like only)' if args.earth_only else ''}; held out "
         f"{len(test)} tests ({int(earth.sum())} earth-like); search {args.combinations} x "
         f"{args.cv_folds}-fold"
     )
-    print(f"{'target':18s} {'model':22s} {'RMSE':>10s} {'med rel':>8s} {'earth':>8s}")
+    print(f"{'target':18s} {'model':26s} {'RMSE':>10s} {'med rel':>8s} {'earth':>8s}")
     out: dict[str, dict] = {}
     for target in args.targets:
         unit, scale = TARGET_MODEL_UNITS[target]
@@ -109,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         if target in LOG_SAMPLED:
             log = fit_target(x, y, train, test, settings, groups, log_target=True)
             rows["xgboost on ln"] = log.xgboost_predicted
+            relative = fit_target(x, y, train, test, settings, groups, score_on_ln=True)
+            rows["xgboost on ln, ln-scored"] = relative.xgboost_predicted
         if target == "effective_modulus":
             e_ym = column("youngs_modulus") / scale
             ratio = fit_target(x, y / e_ym, train, test, settings, groups)
@@ -123,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             }
             out[target][name] = figures
             print(
-                f"{target:18s} {name:22s} {figures['rmse']:10.4g} "
+                f"{target:18s} {name:26s} {figures['rmse']:10.4g} "
                 f"{figures['median_relative_error']:8.3f} "
                 f"{figures['median_relative_error_earth']:8.3f}   ({unit})"
             )

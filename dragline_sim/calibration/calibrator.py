@@ -9,12 +9,12 @@ Beyond the thesis, the scale each XGBoost learns and is searched on:
 
 - E* (:data:`RELATIVE_TARGETS`) is learnt as ln(E*) and its search is scored by the RMSE of
   ln, a relative error. The sweep samples E* log-uniformly over three decades, and trees
-  fitted to the value spend their splits where the squared error is large, at the stiff end:
-  with the value search's pick (min_child_weight 20, gamma 5 GPa^2) no split can part 0.5
-  from 1 GPa, so a soft formation got the E* of its stiffer neighbours. The Rangal round trip
-  showed it (its E_ym came out 16.3 % too stiff and E_sm 28.8 %, beyond Table 3.4's 8.21 and
-  4.46 %); scored on ln, the held-out RMSE of ln E* fell from 0.38 to 0.13 while its RMSE on
-  the value rose from 2.3 to 2.7 GPa (the polynomial's: 3.5). A formation's
+  fitted to the value spend their splits where the squared error is large, at the stiff end,
+  so a soft formation got too stiff an E*. The Rangal round trip showed it (its E_ym came out
+  16.3 % too stiff and E_sm 28.8 %, beyond Table 3.4's 8.21 and 4.46 %); scored on ln, the
+  held-out RMSE of ln E* fell from 0.38 to 0.13 (on tests with E_ym below 1 GPa from 0.47 to
+  0.11) while its RMSE on the value rose from 2.3 to 2.7 GPa (the polynomial's: 3.5;
+  ``bench/calibration_relative_error.py``). A formation's
   calibration is judged in percent (Table 3.4), so this is the error that matters.
 - mu (:data:`LN_CANDIDATES`) is searched on the value and on ln, each scored on the value,
   and the lower mean CV RMSE on the training rows wins. Its relative error is no guide: above
@@ -78,6 +78,7 @@ __all__ = [
     "LN_CANDIDATES",
     "RELATIVE_TARGETS",
     "code_version",
+    "held_out_split",
     "load_calibration_model",
     "save_calibration_model",
     "train_calibration_model",
@@ -248,10 +249,7 @@ def train_calibration_model(
             points, tests, the selection of tests), recorded with the model as given.
     """
     settings = settings or SearchSettings()
-    matrix = dataset_features(dataset)
-    # a triaxial point's three tests share their micro-parameters: one group, one side
-    groups = duplicate_groups(matrix.values, np.column_stack([dataset.column(t) for t in TARGETS]))
-    train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
+    matrix, groups, train, test = held_out_split(dataset, settings)
     fixed = {  # constant over the training rows: nothing to learn
         t: float(dataset.column(t)[train][0])
         for t in TARGETS
@@ -306,6 +304,19 @@ def train_calibration_model(
         log_targets=frozenset(t for t, fit in fits.items() if fit.xgboost.log_target),
     )
     return CalibrationTraining(model, matrix, targets, train, test, fits, settings, groups)
+
+
+def held_out_split(
+    dataset: CalibrationDataset, settings: SearchSettings | None = None
+) -> tuple[FeatureMatrix, np.ndarray, np.ndarray, np.ndarray]:
+    """The dataset's feature matrix, its row groups and the (train, test) row indices that
+    :func:`train_calibration_model` uses: a triaxial point's three tests share their
+    micro-parameters, so they form one group and stay on one side of the split."""
+    settings = settings or SearchSettings()
+    matrix = dataset_features(dataset)
+    groups = duplicate_groups(matrix.values, np.column_stack([dataset.column(t) for t in TARGETS]))
+    train, test = train_test_indices(groups, settings.test_fraction, settings.seed)
+    return matrix, groups, train, test
 
 
 def _training_ranges(dataset: CalibrationDataset, rows: np.ndarray, resilient: bool) -> dict:

@@ -390,9 +390,12 @@ def _formation(args) -> int:
         samples = point_samples(load_results(args.results))
     out = Path(args.out)
     checkpoint = Path(args.checkpoint) if args.checkpoint else out / "triaxial_points.jsonl"
-    finished = len(load_results(checkpoint)) if checkpoint.exists() else 0
+    finished = len(load_results(checkpoint))  # none if the file is missing
     if finished:
-        print(f"{finished} finished triaxial points in {checkpoint} are read back, not rerun")
+        print(
+            f"{finished} finished triaxial points in {checkpoint}: those this round trip "
+            "asks for again are read back, not rerun"
+        )
     steps = round_trip(
         target,
         model.predict,

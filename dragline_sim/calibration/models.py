@@ -323,9 +323,12 @@ def tune_xgboost(
             f"{len(np.unique(groups))} distinct training rows cannot make {settings.cv_folds} "
             "folds: lower cv_folds or add rows"
         )
-    # scored on ln, the search is a plain one on ln(y); the best is then wrapped to predict y
-    prefix = "regressor__" if log_target and not score_on_ln else ""
-    base = log_target_regressor(make_xgboost(settings)) if prefix else make_xgboost(settings)
+    # scored on ln, the search is a plain one on ln(y) and only the best is wrapped to
+    # predict y; scored on the value, every candidate is wrapped
+    wrap_candidates = log_target and not score_on_ln
+    prefix = "regressor__" if wrap_candidates else ""
+    base = make_xgboost(settings)
+    base = log_target_regressor(base) if wrap_candidates else base
     y_searched = np.log(y) if score_on_ln else y
     space = {prefix + k: v for k, v in search_space(settings.ranges).items()}
     candidates = [
@@ -492,6 +495,8 @@ def fit_target(
     if x.ndim != 2 or y.shape != (x.shape[0],):
         raise CalibrationDataError(f"features {x.shape} and target {y.shape} do not match")
     groups = duplicate_groups(x) if groups is None else groups
+    if score_on_ln and choose_scale:
+        raise CalibrationDataError("give choose_scale or score_on_ln, not both")
 
     def search(log: bool, name: str) -> TunedXGBoost:
         return tune_xgboost(

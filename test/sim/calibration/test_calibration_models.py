@@ -95,9 +95,11 @@ def test_a_log_target_halves_the_relative_error_over_three_decades():
 
 def test_a_search_scored_on_ln_is_a_plain_search_on_ln_y():
     """score_on_ln: the CV score is the RMSE of ln y (a relative error), the winner is the
-    combination a plain search on ln y picks (independent: the same search, run by hand on
-    ln y), and the estimator still predicts y. On y = 10^(3 u) its relative error is no worse
-    than the value-scored log fit's."""
+    combination a plain search on ln y picks, and the estimator still predicts y. The
+    reference is the plain search run by hand on ln y, so this checks the wiring (log, score,
+    wrap); the plain search's picks are checked against sklearn's RandomizedSearchCV in
+    test_the_search_picks_what_randomized_search_cv_picks. On y = 10^(3 u) its
+    relative error is no worse than the value-scored log fit's."""
     rng = np.random.default_rng(5)
     x = rng.uniform(size=(300, 2))
     y = 10.0 ** (3.0 * x[:, 0]) * (1.0 + 0.2 * x[:, 1])
@@ -120,6 +122,8 @@ def test_a_search_scored_on_ln_is_a_plain_search_on_ln_y():
     assert median_relative(relative) <= 1.05 * median_relative(on_value)
     with pytest.raises(CalibrationDataError, match="needs log_target"):
         tune_xgboost(x, y, SMALL_SEARCH, groups, score_on_ln=True)
+    with pytest.raises(CalibrationDataError, match="not both"):
+        fit_target(x, y, train, test, SMALL_SEARCH, groups, choose_scale=True, score_on_ln=True)
 
 
 def test_search_space_spans_the_caret_ranges():
