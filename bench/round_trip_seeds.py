@@ -47,7 +47,12 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(args.round_trip)
     record = json.loads(path.read_text())
     target, steps = record["target"], record["steps"]
-    chosen = sorted({record["best_step"] if s == "best" else int(s) for s in args.steps})
+    try:
+        chosen = sorted({record["best_step"] if s == "best" else int(s) for s in args.steps})
+    except ValueError:
+        parser.error(f"--steps takes step indices or 'best', got {args.steps}")
+    if not all(0 <= index < len(steps) for index in chosen):
+        parser.error(f"{path} has steps 0 to {len(steps) - 1}; --steps asked for {chosen}")
     checkpoint = path.parent / "seeds.jsonl"
     out: dict[str, dict] = {}
     for index in chosen:
