@@ -40,6 +40,7 @@ from typing import IO, Any
 from tqdm import tqdm
 
 from dragline_sim.errors import ConfigError, DraglineSimError
+from dragline_sim.files import append_json_line, read_json_lines
 
 __all__ = [
     "ResultsFileError",
@@ -143,8 +144,10 @@ def grid_tasks(fixed: Mapping[str, Any] | None = None, **axes: Sequence[Any]) ->
 def _read_lines(path: Path) -> tuple[list[dict[str, Any]], int]:
     """The records of a results file and the byte length of its sound part.
 
-    The last line is dropped when it lacks its newline or does not parse: a kill during a write
-    cuts a line short. A bad line before the last is corruption. Blank lines are skipped.
+    A last line that does not parse is torn (a kill during a write cuts a line short) and is
+    left out of both; a last line that parses but lacks its newline is a whole record and is
+    kept (its length counts, without the newline it lacks). A bad line before the last is
+    corruption. Blank lines are skipped.
     """
     try:
         data = path.read_bytes()
@@ -152,33 +155,23 @@ def _read_lines(path: Path) -> tuple[list[dict[str, Any]], int]:
         return [], 0
     except OSError as err:
         raise ResultsFileError(f"cannot read sweep results {path}: {err}") from err
-    lines = data.split(b"\n")  # the last item is what follows the last newline
+    try:
+        values, sound, _torn = read_json_lines(data, "sweep record")
+    except ValueError as err:
+        raise ResultsFileError(
+            f"{path}, {err}; the file is corrupt. Move it aside, or delete that line to keep "
+            "the rest."
+        ) from err
     records: list[dict[str, Any]] = []
-    sound = 0
-    for number, line in enumerate(lines, start=1):
-        if number == len(lines):
-            break  # empty, or a line cut short before its newline
-        if line.strip():
-            try:
-                record = _parse_record(line)
-            except ValueError as err:
-                if number == len(lines) - 1:
-                    break
-                raise ResultsFileError(
-                    f"{path}, line {number} is not a sweep record ({err}); the file is corrupt. "
-                    "Move it aside, or delete that line to keep the rest."
-                ) from err
-            records.append(record)
-        sound += len(line) + 1
+    for number, value in enumerate(values, start=1):
+        if not isinstance(value, dict) or not isinstance(value.get("key"), str):
+            raise ResultsFileError(
+                f"{path}, record {number} is not a sweep record (not a JSON object with a "
+                "string 'key'); the file is corrupt. Move it aside, or delete that line to keep "
+                "the rest."
+            )
+        records.append(value)
     return records, sound
-
-
-def _parse_record(line: bytes) -> dict[str, Any]:
-    """One results line as a record; ``ValueError`` if it is not one."""
-    record = json.loads(line)
-    if not isinstance(record, dict) or not isinstance(record.get("key"), str):
-        raise ValueError("not a JSON object with a string 'key'")
-    return record
 
 
 def load_results(results_path: str | Path, *, include_failed: bool = False) -> list[dict[str, Any]]:
@@ -207,13 +200,25 @@ def _locked_results_file(path: Path) -> Iterator[tuple[IO[str], list[dict[str, A
                 f"another sweep is writing to {path}; wait for it to end or use another file"
             ) from err
         records, complete = _read_lines(path)
-        if os.path.getsize(path) != complete:
+        size = os.path.getsize(path)
+        if size != complete:
+            # only the torn bytes after the last whole record go; no record is rewritten
             log.warning("%s: dropping a truncated last line (a sweep killed while writing)", path)
             handle.truncate(complete)
+            _flush(handle)
+        if complete and not _ends_with_newline(path):
+            # a whole last record that lost its newline: end its line before appending
+            handle.write("\n")
             _flush(handle)
         yield handle, records
     finally:
         handle.close()
+
+
+def _ends_with_newline(path: Path) -> bool:
+    with open(path, "rb") as f:
+        f.seek(-1, os.SEEK_END)
+        return f.read(1) == b"\n"
 
 
 def _flush(handle: IO[str]) -> None:
@@ -222,9 +227,8 @@ def _flush(handle: IO[str]) -> None:
 
 
 def _append(handle: IO[str], record: Mapping[str, Any]) -> None:
-    """Write one record as a line and force it to disk."""
-    handle.write(json.dumps(record, allow_nan=True) + "\n")
-    _flush(handle)
+    """Write one record as a line (one write call) and force it to disk."""
+    append_json_line(handle, record, allow_nan=True)
 
 
 def _finished_by_key(records: Sequence[Mapping[str, Any]]) -> dict[str, Mapping[str, Any]]:

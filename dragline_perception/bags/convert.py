@@ -2,10 +2,11 @@
 
 Inputs (what a stereo bag carries, see ``docs/sample_bag.md``):
 
-* ``sensor_msgs/msg/Image`` with encoding ``rgb8``, ``bgr8`` or ``mono8`` (rows may be padded:
-  ``step >= width * channels``), or ``sensor_msgs/msg/CompressedImage`` in any format OpenCV
-  decodes (PNG, JPEG), whose pixels are BGR as ``compressed_image_transport`` writes them;
-  both become RGB uint8 ``(H, W, 3)`` arrays.
+* ``sensor_msgs/msg/Image`` with encoding ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8`` or ``mono8``
+  (rows may be padded: ``step >= width * channels``), or ``sensor_msgs/msg/CompressedImage`` in
+  any format OpenCV decodes (PNG, JPEG), whose pixels are BGR as ``compressed_image_transport``
+  writes them; both become RGB uint8 ``(H, W, 3)`` arrays by the node's own decoder,
+  :func:`dragline_perception.images.decode_image`.
 * ``sensor_msgs/msg/CameraInfo``: ``k`` becomes :class:`PinholeIntrinsics`.
 * tilt readings, ``geometry_msgs/msg/Vector3Stamped`` with ``vector.x`` the tilt in radians
   (the node's default), or ``sensor_msgs/msg/JointState`` with ``position[0]``.
@@ -27,6 +28,13 @@ import numpy as np
 from rosbags.typesys.store import Typestore
 
 from dragline_perception.bags.errors import FrameError
+from dragline_perception.images import (
+    COMPRESSED_TYPE,
+    ENCODINGS,
+    IMAGE_TYPE,
+    ImageError,
+    decode_image,
+)
 from dragline_perception.ranging.camera import PinholeIntrinsics
 from dragline_perception.ranging.errors import RangingError
 
@@ -49,8 +57,8 @@ __all__ = [
     "tilt_message",
 ]
 
-#: Image encodings replay decodes, with their channel counts.
-IMAGE_ENCODINGS: dict[str, int] = {"rgb8": 3, "bgr8": 3, "mono8": 1}
+#: Image encodings replay decodes (the node's), with their channel counts.
+IMAGE_ENCODINGS: dict[str, int] = ENCODINGS
 _NS = 1_000_000_000
 _FLOAT32_DETECTION = ("score", "xmin", "ymin", "xmax", "ymax")
 
@@ -143,53 +151,15 @@ def tilt_message(typestore: Typestore, tilt_rad: float, stamp: int, frame_id: st
     )
 
 
-def _bytes(data: Any) -> np.ndarray:
-    return np.frombuffer(data, np.uint8) if isinstance(data, bytes | bytearray) else (
-        np.asarray(data, dtype=np.uint8).reshape(-1)
-    )
-
-
-def _image_to_rgb(msg: Any) -> np.ndarray:
-    encoding = str(msg.encoding)
-    channels = IMAGE_ENCODINGS.get(encoding)
-    if channels is None:
-        raise FrameError(
-            f"image encoding {encoding!r} is not supported (use one of "
-            f"{sorted(IMAGE_ENCODINGS)})",
-            "unknown_encoding",
-        )
-    height, width, step = int(msg.height), int(msg.width), int(msg.step)
-    data = _bytes(msg.data)
-    if height <= 0 or width <= 0 or step < width * channels or data.size != step * height:
-        raise FrameError(
-            f"{encoding} image of {width}x{height} with step {step} needs {step * height} bytes "
-            f"(step >= {width * channels}), got {data.size}",
-            "size_mismatch",
-        )
-    pixels = data.reshape(height, step)[:, : width * channels].reshape(height, width, channels)
-    if encoding == "bgr8":
-        return cv2.cvtColor(pixels, cv2.COLOR_BGR2RGB)
-    if encoding == "mono8":
-        return cv2.cvtColor(pixels, cv2.COLOR_GRAY2RGB)
-    return np.ascontiguousarray(pixels)
-
-
-def _compressed_to_rgb(msg: Any) -> np.ndarray:
-    image = cv2.imdecode(_bytes(msg.data), cv2.IMREAD_COLOR)
-    if image is None:
-        raise FrameError(
-            f"compressed image (format {str(msg.format)!r}) does not decode", "undecodable_image"
-        )
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
-
-
 def message_to_rgb(msg: Any, msgtype: str) -> np.ndarray:
-    """An Image or CompressedImage message -> RGB uint8 ``(H, W, 3)``; raises FrameError."""
-    if msgtype == "sensor_msgs/msg/Image":
-        return _image_to_rgb(msg)
-    if msgtype == "sensor_msgs/msg/CompressedImage":
-        return _compressed_to_rgb(msg)
-    raise FrameError(f"{msgtype} is not an image type", "unknown_encoding")
+    """An Image or CompressedImage message -> RGB uint8 ``(H, W, 3)`` with the node's decoder,
+    :func:`dragline_perception.images.decode_image`; raises FrameError with its reason."""
+    if msgtype not in (IMAGE_TYPE, COMPRESSED_TYPE):
+        raise FrameError(f"{msgtype} is not an image type", "unknown_encoding")
+    try:
+        return decode_image(msg, compressed=msgtype == COMPRESSED_TYPE)
+    except ImageError as err:
+        raise FrameError(str(err), err.reason) from err
 
 
 def camera_info_intrinsics(msg: Any) -> PinholeIntrinsics:

@@ -4,6 +4,7 @@
 that cannot be read (missing, not a rosbag2, truncated or corrupt) or written; reader errors of
 rosbags and mcap are translated into it at the boundary. :class:`FrameError` marks one bad
 frame (unknown encoding, wrong data size, NaN tilt): replay skips it and counts its ``code``.
+:class:`ReplayInterrupted` is the :class:`BagError` of a replay stopped by SIGINT or SIGTERM.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 from dragline_perception.errors import PerceptionError
 
-__all__ = ["BagError", "FrameError"]
+__all__ = ["BagError", "FrameError", "ReplayInterrupted"]
 
 
 class BagError(PerceptionError):
@@ -45,3 +46,13 @@ class FrameError(PerceptionError, ValueError):
     def __init__(self, message: str, code: str) -> None:
         super().__init__(message)
         self.code = code
+
+
+class ReplayInterrupted(BagError):
+    """A replay stopped by a signal (``signal_name``: ``"SIGINT"`` or ``"SIGTERM"``, and
+    ``signal_number``), after closing its output with every pair processed before it."""
+
+    def __init__(self, message: str, *, signal_name: str, signal_number: int, **where: Any) -> None:
+        super().__init__(message, **where)
+        self.signal_name = signal_name
+        self.signal_number = signal_number

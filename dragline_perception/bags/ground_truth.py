@@ -28,6 +28,7 @@ from dragline_perception.data.stereo_scenes import (
 )
 from dragline_perception.detection.classes import CLASS_NAMES
 from dragline_perception.ranging.camera import PinholeIntrinsics
+from dragline_sim.files import write_text
 
 __all__ = [
     "FORMAT",
@@ -149,7 +150,7 @@ def ground_truth_document(
 
 def write_ground_truth(path: str | Path, document: dict[str, Any]) -> None:
     """Write the document as indented JSON (UTF-8)."""
-    Path(path).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
+    write_text(Path(path), json.dumps(document, indent=1) + "\n", encoding="utf-8")
 
 
 def _read_view(data: dict[str, Any] | None) -> ViewTruth | None:

@@ -211,6 +211,7 @@ class BagReader:
             yield from records
 
     def _read_scanned(self, topics: set[str]) -> Iterator[BagMessage]:
+        from mcap.exceptions import InvalidMagic
         from mcap.records import Channel, Message, Schema
 
         for file in self._scan_files:
@@ -238,6 +239,11 @@ class BagReader:
                     if topic not in topics:
                         continue
                     message = typestore.deserialize_cdr(record.data, msgtype)
+                except InvalidMagic as err:
+                    raise BagError(
+                        f"{self.path} is not an MCAP file: {file.name} does not start with the "
+                        "MCAP magic bytes"
+                    ) from err
                 except Exception as err:  # foreign reader errors, translated
                     what = f"scanning {file.name} failed"
                     if self.open_error is not None:

@@ -12,18 +12,31 @@ attaches tilts and intrinsics as the node does (:mod:`.frames`), runs
 
 Each message's log time is its header stamp. Messages are built from
 :mod:`dragline_perception.results` records (:func:`pair_records`), the records the node
-publishes for the same pair. Bad frames are skipped and counted by reason. A truncated or
-corrupt input stops the replay at the damage: the output is closed as a complete, indexed MCAP
-holding every pair processed before it, then :class:`BagError` says where it stopped and how
-much was written.
+publishes for the same pair. Images are decoded by the node's decoder
+(:func:`dragline_perception.images.decode_image`). Bad frames (unknown encoding, wrong size, a
+compressed image that is empty or does not decode) and bad tilts are skipped and counted by
+reason: one damaged frame costs its pair, not the replay.
+
+Nothing stops a replay without keeping what it did. A truncated or corrupt input, SIGINT or
+SIGTERM (taken between input messages, never
+inside a write) and any other exception all close the output as a complete, indexed MCAP
+holding every pair processed before, then :class:`BagError` (:class:`ReplayInterrupted` for a
+signal) says why, how far it got (pairs, the last pair's stamp, the input message) and where
+the output is. ``resume=True`` (``--resume``) continues such an output after its last complete
+pair; a replay that stops before its first pair removes the output it created.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import shutil
+import signal
+import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,16 +46,19 @@ from tqdm import tqdm
 
 from dragline_perception import interfaces
 from dragline_perception.bags import convert
-from dragline_perception.bags.errors import BagError
+from dragline_perception.bags.errors import BagError, ReplayInterrupted
 from dragline_perception.bags.frames import BagTopics, FramePair, PairSettings, StereoPairs
-from dragline_perception.bags.reading import BASELINE_KEY, BagReader, bag_custom_data
+from dragline_perception.bags.reading import BASELINE_KEY, BagMessage, BagReader, bag_custom_data
+from dragline_perception.images import COMPRESSED_TYPE, IMAGE_TYPE, ImageError, decode_image
 from dragline_perception.pipeline import MATCHERS, StereoPipeline, StereoResult, StereoSettings
 from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_sim.files import fsync_folder
 
 __all__ = [
     "OUTPUT_TOPICS",
     "RIG_FRAME_ID",
     "ReplaySummary",
+    "kept_pairs",
     "main",
     "output_folder",
     "pair_records",
@@ -65,7 +81,9 @@ class ReplaySummary:
 
     ``dropped``: reason -> pairs (or unpaired images) skipped; ``notes``: reason -> pairs
     ranged without intrinsics; ``rejected``: the pipeline's reason -> matches not ranged.
-    ``complete`` is False when the input was damaged (``error`` says how).
+    ``resumed``: pairs kept from an earlier, stopped run (counted in ``pairs``);
+    ``last_stamp_ns``: stamp of the last pair written. ``complete`` is False when the replay
+    stopped early (``error`` says why).
     """
 
     input: Path
@@ -81,6 +99,8 @@ class ReplaySummary:
     rejected: dict[str, int] = field(default_factory=dict)
     messages_read: int = 0
     seconds: float = 0.0
+    resumed: int = 0
+    last_stamp_ns: int | None = None
     complete: bool = True
     error: str | None = None
 
@@ -91,7 +111,8 @@ class ReplaySummary:
         out = [
             f"input    {self.input} ({self.messages_read} messages read)",
             f"output   {self.output_mcap}",
-            f"pairs    {self.pairs} in {self.seconds:.1f} s ({rate:.1f} pairs/s)",
+            f"pairs    {self.pairs} in {self.seconds:.1f} s ({rate:.1f} pairs/s)"
+            + (f", {self.resumed} kept from the earlier run" if self.resumed else ""),
             f"detected {self.detections_left} left, {self.detections_right} right",
             f"matched  {self.matches}, ranged {self.ranged}",
             f"dropped  {dropped}",
@@ -135,6 +156,153 @@ def pair_records(
     }
 
 
+class _StopSignals:
+    """SIGINT and SIGTERM become a request to stop at the next safe point (before the next input
+    message is taken, never inside a write); a second signal stops at once. Handlers are only
+    installed from the main thread, and the previous ones are put back on exit."""
+
+    def __init__(self) -> None:
+        self.received: tuple[str, int] | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, previous in self._previous.items():
+            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = (signal.Signals(signum).name, signum)
+
+
+class _Signalled(Exception):
+    """Raised at a safe point after a stop signal."""
+
+
+class _DecodingReader:
+    """The input reader as :class:`StereoPairs` sees it: stops at a stop signal, and decodes
+    each camera's compressed images as they are read, with the node's decoder; the pairing then
+    gets its pixels as an ``rgb8`` Image. One that is empty or undecodable is passed on
+    unchanged and the pairing skips and counts it (``undecodable_image``), as it does a bad raw
+    image. A camera's images are those of the first of its topics seen, as there."""
+
+    def __init__(
+        self, reader: BagReader, topics: BagTopics, typestore: Any, signals: _StopSignals
+    ) -> None:
+        self.reader = reader
+        self.counts = reader.counts
+        self._typestore = typestore
+        self._signals = signals
+        self._camera = {
+            topic: side
+            for side in ("left", "right")
+            for topic in (topics.image(side), topics.image(side) + "/compressed")
+        }
+        self._chosen: dict[str, str] = {}
+
+    def messages(self, topics: Collection[str]) -> Iterator[BagMessage]:
+        for message in self.reader.messages(topics):
+            if self._signals.received is not None:
+                raise _Signalled
+            side = self._camera.get(message.topic)
+            if side is not None and message.msgtype == COMPRESSED_TYPE:
+                if self._chosen.setdefault(side, message.topic) == message.topic:
+                    message = self._decoded(message)
+            elif side is not None and message.msgtype == IMAGE_TYPE:
+                self._chosen.setdefault(side, message.topic)
+            yield message
+
+    def _decoded(self, message: BagMessage) -> BagMessage:
+        msg = message.message
+        try:
+            rgb = decode_image(msg, compressed=True)
+        except ImageError:
+            # one damaged frame in a recording the user cannot fix: passed on as it is, so the
+            # pairing refuses it as ``undecodable_image``, skips its pair and counts it (a stop
+            # here would stop every resume at the same frame)
+            return message
+        height, width = rgb.shape[:2]
+        image = self._typestore.types[IMAGE_TYPE](
+            header=msg.header, height=height, width=width, encoding="rgb8", is_bigendian=0,
+            step=3 * width, data=rgb.reshape(-1),
+        )
+        return BagMessage(message.topic, IMAGE_TYPE, message.log_time_ns, image)
+
+
+class _Output:
+    """The results bag being written: one pair's three messages at a time."""
+
+    def __init__(self, writer: Writer, typestore: Any) -> None:
+        self.writer = writer
+        self.typestore = typestore
+        self.connections = {
+            key: writer.add_connection(topic, msgtype, typestore=typestore)
+            for key, (topic, msgtype) in OUTPUT_TOPICS.items()
+        }
+
+    def write(self, records: dict[str, Record]) -> None:
+        for key, connection in self.connections.items():
+            record = records[key]
+            build = (
+                convert.matched_array_message if key == "matched"
+                else convert.detection_array_message
+            )
+            data = self.typestore.serialize_cdr(build(self.typestore, record), connection.msgtype)
+            self.writer.write(connection, record["header"]["stamp_ns"], data)
+
+
+def kept_pairs(output_mcap: Path) -> list[dict[str, Record]]:
+    """The complete pairs of a results MCAP, in the order written: each pair's ``left``,
+    ``matched`` and ``right`` records. Read in file order with :class:`BagReader`, so a file
+    cut short (a killed replay) gives the complete pairs before the cut; a pair missing one of
+    its messages, and everything after it, is left out."""
+    by_topic = {topic: key for key, (topic, _) in OUTPUT_TOPICS.items()}
+    records: list[tuple[str, Record]] = []
+    with BagReader(output_mcap) as reader:
+        try:
+            for message in reader.messages(list(by_topic)):
+                key = by_topic[message.topic]
+                read = (
+                    convert.matched_array_from_message if key == "matched"
+                    else convert.detection_array_from_message
+                )
+                records.append((key, read(message.message)))
+        except BagError:
+            pass  # the messages before the damage are what a killed replay kept
+    pairs = []
+    for start in range(0, len(records) - 2, 3):
+        triple = records[start : start + 3]
+        if [key for key, _ in triple] != list(OUTPUT_TOPICS):
+            break
+        pair = dict(triple)
+        if pair["left"]["header"]["stamp_ns"] != pair["matched"]["header"]["stamp_ns"]:
+            break
+        pairs.append(pair)
+    return pairs
+
+
+def _first_missing(folder: Path) -> Path:
+    """The outermost folder of ``folder``'s path that does not exist yet (what writing creates)."""
+    missing = folder
+    while not missing.parent.exists():
+        missing = missing.parent
+    return missing
+
+
+def _swap_in(new: Path, folder: Path) -> None:
+    """Put a closed rosbag2 folder's files over ``folder``'s, the MCAP first: each rename is
+    atomic, so ``folder`` always holds a complete MCAP."""
+    for name in (f"{folder.name}.mcap", "metadata.yaml"):
+        os.replace(new / name, folder / name)
+    fsync_folder(folder)
+
+
 def replay(
     input_bag: str | Path,
     output: str | Path,
@@ -145,8 +313,9 @@ def replay(
     frame_id: str = RIG_FRAME_ID,
     progress: bool = True,
     on_result: Callable[[FramePair, StereoResult], None] | None = None,
+    resume: bool = False,
 ) -> ReplaySummary:
-    """Replay ``input_bag`` through ``pipeline`` into the new results folder ``output``.
+    """Replay ``input_bag`` through ``pipeline`` into the results folder ``output``.
 
     Args:
         input_bag: a rosbag2 folder (MCAP or sqlite3) or an ``.mcap`` file.
@@ -154,64 +323,163 @@ def replay(
         pipeline: the :class:`StereoPipeline` (its settings give baseline and matcher).
         topics, pair_settings: input topics and pairing rules (:mod:`.frames`).
         frame_id: frame id of the matched objects (the stereo rig).
-        progress: show a tqdm progress bar.
+        progress: show a tqdm progress bar (on stderr).
         on_result: called with each processed pair and its result (for tests and tools).
+        resume: ``output`` may exist: keep its complete pairs (:func:`kept_pairs`) and go on
+            after them. The bag is rebuilt beside it and swapped in when closed.
 
     Returns:
-        The summary. Raises :class:`BagError` (with ``summary``) after writing a complete
-        output when the input is damaged, and for an input that cannot be opened at all.
+        The summary. Whatever stops a replay (damage in the input, an image that does not
+        decode, SIGINT or SIGTERM, any other exception) closes the output as a complete MCAP
+        of every pair processed before it, then raises :class:`BagError` (with ``summary``;
+        :class:`ReplayInterrupted` for a signal) saying how far it got. A new output that
+        got no pair is removed instead. An input that cannot be opened at all, and an
+        existing output without ``resume``, raise before anything is written.
     """
     start = time.perf_counter()
     folder = output_folder(output)
-    if folder.exists():
-        raise BagError(f"{folder} exists already; remove it or choose another --out")
+    existed = folder.exists()
+    if existed and not resume:
+        raise BagError(
+            f"{folder} exists already; rerun with --resume to continue it, or remove it or "
+            "choose another --out"
+        )
     summary = ReplaySummary(Path(input_bag), folder, folder / f"{folder.name}.mcap")
+    if existed and not summary.output_mcap.is_file():
+        raise BagError(
+            f"cannot resume: {folder} holds no {summary.output_mcap.name}, so it is not the "
+            "output of a replay; remove it or choose another --out"
+        )
+    kept = kept_pairs(summary.output_mcap) if existed else []
+    topics = topics or BagTopics()
     typestore = interfaces.register()
-    names = pipeline.class_names
     rejected: Counter[str] = Counter()
-    damage: BagError | None = None
-    with BagReader(input_bag) as reader:
-        pairs = StereoPairs(reader, topics, pair_settings)
-        bar = tqdm(total=pairs.expected_pairs(), unit="pair", desc="replay", disable=not progress)
-        with Writer(folder, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            connections = {
-                key: writer.add_connection(topic, msgtype, typestore=typestore)
-                for key, (topic, msgtype) in OUTPUT_TOPICS.items()
-            }
-            try:
-                for pair in pairs:
-                    result = pipeline.process(pair.frame)
-                    for key, record in pair_records(pair, result, names, frame_id).items():
-                        build = (
-                            convert.matched_array_message
-                            if key == "matched"
-                            else convert.detection_array_message
-                        )
-                        msgtype = connections[key].msgtype
-                        data = typestore.serialize_cdr(build(typestore, record), msgtype)
-                        writer.write(connections[key], record["header"]["stamp_ns"], data)
-                    _count(summary, result, rejected)
-                    if on_result is not None:
-                        on_result(pair, result)
-                    bar.update(1)
-            except BagError as err:
-                damage = err
-            finally:
-                bar.close()
-        summary.dropped, summary.notes = dict(pairs.dropped), dict(pairs.notes)
-        summary.messages_read = reader.messages_read
+    stopped: BaseException | None = None
+    scratch = folder.parent / f".{folder.name}.resume.tmp"
+    target = scratch / folder.name if existed else folder
+    created = _first_missing(target)
+    try:
+        with _StopSignals() as signals, BagReader(input_bag) as reader:
+            if existed:
+                shutil.rmtree(scratch, ignore_errors=True)
+            pairs = StereoPairs(
+                _DecodingReader(reader, topics, typestore, signals), topics, pair_settings
+            )
+            bar = tqdm(total=pairs.expected_pairs(), unit="pair", desc="replay",
+                       disable=not progress)
+            with Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+                out = _Output(writer, typestore)
+                for records in kept:
+                    out.write(records)
+                    _count_records(summary, records)
+                summary.resumed = len(kept)
+                try:
+                    _run(pairs, pipeline, out, kept, summary, rejected, frame_id, on_result,
+                         bar)
+                except (Exception, KeyboardInterrupt) as err:  # the output is closed first
+                    stopped = err
+                finally:
+                    bar.close()
+            summary.dropped, summary.notes = dict(pairs.dropped), dict(pairs.notes)
+            summary.messages_read = reader.messages_read
+            if isinstance(stopped, _Signalled | KeyboardInterrupt):
+                stopped = signals.received or ("SIGINT", int(signal.SIGINT))
+        if existed:
+            _swap_in(target, folder)
+    except BaseException:
+        if not existed and created.exists():
+            shutil.rmtree(created)  # a failed start removes what it created, nothing else
+        raise
+    finally:
+        if existed:
+            shutil.rmtree(scratch, ignore_errors=True)
     summary.rejected = dict(rejected)
     summary.seconds = time.perf_counter() - start
-    if damage is not None:
-        summary.complete, summary.error = False, str(damage)
-        raise BagError(
-            f"replay stopped at the damage ({damage}); the output {summary.output_mcap} is a "
-            f"complete MCAP with the {summary.pairs} pairs processed before it",
-            messages_read=damage.messages_read,
-            last_stamp_ns=damage.last_stamp_ns,
-            summary=summary,
-        ) from damage
-    return summary
+    if stopped is None:
+        return summary
+    left = existed or summary.pairs > 0
+    if not left and created.exists():
+        shutil.rmtree(created)  # a failed start: nothing done, nothing left to block a rerun
+    raise _stopped_error(stopped, summary, left)
+
+
+def _run(
+    pairs: StereoPairs,
+    pipeline: StereoPipeline,
+    out: _Output,
+    kept: list[dict[str, Record]],
+    summary: ReplaySummary,
+    rejected: Counter[str],
+    frame_id: str,
+    on_result: Callable[[FramePair, StereoResult], None] | None,
+    bar: Any,
+) -> None:
+    """Every pair after the kept ones through the pipeline into ``out``."""
+    for index, pair in enumerate(pairs):
+        if index < len(kept):  # done before: check it is the same pair, and skip it
+            done = kept[index]["left"]["header"]["stamp_ns"]
+            if pair.frame.stamp_ns != done:
+                raise BagError(
+                    f"cannot resume: pair {index + 1} of the input is stamped "
+                    f"{pair.frame.stamp_ns} ns but the output's is {done} ns; the output was "
+                    "made from another bag or with other pairing settings"
+                )
+        else:
+            result = pipeline.process(pair.frame)
+            out.write(pair_records(pair, result, pipeline.class_names, frame_id))
+            _count(summary, result, rejected)
+            if on_result is not None:
+                on_result(pair, result)
+        summary.last_stamp_ns = pair.frame.stamp_ns
+        bar.update(1)
+
+
+def _stopped_error(
+    stopped: BaseException | tuple[str, int], summary: ReplaySummary, left: bool
+) -> BagError:
+    """The one-line error of a replay that stopped early: why, how far, what is left."""
+    where = (
+        f"after {summary.pairs} pairs (the last stamped {summary.last_stamp_ns} ns), at input "
+        f"message {summary.messages_read}"
+        if summary.pairs
+        else f"before its first pair, at input message {summary.messages_read}"
+    )
+    kept = (
+        f"the output {summary.output_mcap} is a complete MCAP with the {summary.pairs} pairs "
+        "processed before it"
+        if left
+        else "nothing was written and no output is left"
+    )
+    summary.complete = False
+    fields = {"messages_read": summary.messages_read, "last_stamp_ns": summary.last_stamp_ns,
+              "summary": summary}
+    if isinstance(stopped, tuple):
+        name, number = stopped
+        summary.error = f"interrupted by {name}"
+        hint = "; rerun with --resume to continue" if left else ""
+        return ReplayInterrupted(
+            f"replay interrupted by {name} {where}; {kept}{hint}",
+            signal_name=name, signal_number=number, **fields,
+        )
+    if isinstance(stopped, BagError):
+        summary.error = str(stopped)
+        error = BagError(f"replay stopped ({stopped}) {where}; {kept}", **fields)
+    else:
+        summary.error = f"{type(stopped).__name__}: {stopped}"
+        error = BagError(f"replay stopped by an error ({summary.error}) {where}; {kept}", **fields)
+    error.__cause__ = stopped
+    return error
+
+
+def _count_records(summary: ReplaySummary, records: dict[str, Record]) -> None:
+    """Count a pair kept from an earlier run, from its records."""
+    summary.pairs += 1
+    summary.detections_left += len(records["left"]["detections"])
+    summary.detections_right += len(records["right"]["detections"])
+    summary.matches += len(records["matched"]["objects"])
+    summary.ranged += sum(1 for obj in records["matched"]["objects"]
+                          if math.isfinite(obj["range_m"]))
+    summary.last_stamp_ns = records["left"]["header"]["stamp_ns"]
 
 
 def _count(summary: ReplaySummary, result: StereoResult, rejected: Counter[str]) -> None:
@@ -284,6 +552,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frame-id", default=RIG_FRAME_ID,
                         help="frame id of the matched objects (default %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an output left by a stopped replay after its last "
+                        "complete pair (same input and options)")
     args = parser.parse_args(argv)
     from dragline_perception.errors import PerceptionError
 
@@ -306,11 +577,13 @@ def main(argv: list[str] | None = None) -> int:
             ),
             frame_id=args.frame_id,
             progress=not args.quiet,
+            resume=args.resume,
         )
     except BagError as err:
         if err.summary is not None:
-            print("\n".join(err.summary.lines()))
-        parser.exit(1, f"dragline replay: error: {err}\n")
+            print("\n".join(err.summary.lines()), flush=True)
+        status = 128 + err.signal_number if isinstance(err, ReplayInterrupted) else 1
+        parser.exit(status, f"dragline replay: error: {err}\n")
     except (PerceptionError, ValueError) as err:
         parser.exit(1, f"dragline replay: error: {err}\n")
     print(f"baseline {settings.baseline_m} m, matcher {settings.matcher}")

@@ -29,6 +29,7 @@ from dragline_perception.detection.classes import (
     PERSONNEL,
     class_id,
 )
+from dragline_sim.files import write_text
 
 __all__ = ["CocoFormatError", "from_coco", "read_coco", "to_coco", "write_coco"]
 
@@ -81,7 +82,7 @@ def to_coco(annotations: Sequence[ImageAnnotation]) -> dict[str, Any]:
 def write_coco(annotations: Sequence[ImageAnnotation], path: str | Path) -> Path:
     """Write :func:`to_coco` as JSON to ``path``; returns the path."""
     path = Path(path)
-    path.write_text(json.dumps(to_coco(annotations), indent=1) + "\n", encoding="utf-8")
+    write_text(path, json.dumps(to_coco(annotations), indent=1) + "\n", encoding="utf-8")
     return path
 
 

@@ -54,6 +54,7 @@ import numpy as np
 
 from dragline_perception.data.annotations import AnnotationError, ImageAnnotation
 from dragline_perception.detection.classes import CLASS_NAMES, class_id
+from dragline_sim.files import write_text
 
 __all__ = [
     "VocFormatError",
@@ -148,9 +149,7 @@ def write_voc(
 ) -> Path:
     """Write :func:`to_voc_xml` to ``path`` (UTF-8); returns the path."""
     path = Path(path)
-    path.write_text(
-        to_voc_xml(annotation, folder=folder, image_path=image_path, depth=depth), encoding="utf-8"
-    )
+    write_text(path, to_voc_xml(annotation, folder=folder, image_path=image_path, depth=depth))
     return path
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from dragline_perception.evaluation.confusion import ConfusionResult
 from dragline_perception.evaluation.errors import EvaluationError
 from dragline_perception.evaluation.voc import MapResult
+from dragline_sim.files import atomic_path, write_text
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -36,7 +37,7 @@ def write_json(result: _Reportable, path: str | Path) -> Path:
     """Write :func:`to_json` of ``result`` to ``path`` (parents created); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(to_json(result) + "\n", encoding="utf-8")
+    write_text(path, to_json(result) + "\n", encoding="utf-8")
     return path
 
 
@@ -52,7 +53,8 @@ def _new_figure(width_in: float, height_in: float) -> Figure:
 def _save(figure: Figure, path: str | Path, dpi: float) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, format="png", dpi=dpi, bbox_inches="tight")
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
     return path
 
 

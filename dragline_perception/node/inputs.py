@@ -22,8 +22,8 @@ from typing import Any
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
 
+from dragline_perception.images import ImageError, decode_image
 from dragline_perception.node.health import CameraInput, RateLimitedWarner
-from dragline_perception.node.images import BadFrame, compressed_to_rgb, image_to_rgb
 from dragline_perception.node.jobs import CameraFrame, PairJob, SingleJob
 from dragline_perception.node.live_messages import time_to_ns
 from dragline_perception.ranging.camera import PinholeIntrinsics
@@ -79,7 +79,7 @@ class StereoInputs:
         self.sync = sync
         self.tilts = {side: LatestValue(tilt_max_age_s) for side in SIDES}
         self.intrinsics: dict[str, PinholeIntrinsics | None] = {side: None for side in SIDES}
-        self._decode = compressed_to_rgb if compressed else image_to_rgb
+        self._compressed = compressed
         self._warner = warner
         self._submit = submit
         self._parameter = parameter
@@ -108,8 +108,8 @@ class StereoInputs:
             camera.record_frame(now_ns)
             return
         try:
-            rgb = self._decode(msg)
-        except BadFrame as err:
+            rgb = decode_image(msg, compressed=self._compressed)
+        except ImageError as err:
             self.bad(side, err.reason, f"{side} image on {camera.topic}: {err}")
             return
         camera.record_frame(now_ns)  # a usable image: the camera is alive

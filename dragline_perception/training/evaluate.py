@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_perception.data.annotations import ImageAnnotation
+from dragline_sim.files import write_text
 
 __all__ = ["THESIS_FIGURES", "evaluate_detector", "held_out_scenes", "main"]
 
@@ -223,7 +224,7 @@ def evaluate_detector(
             "map": mean_ap.as_dict(),
             "confusion": confusion.as_dict(),
         }
-        (out / "metrics.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        write_text(out / "metrics.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
         plot_confusion_matrix(confusion, out / "confusion.png")
         plot_class_metrics(out / "class_metrics.png", mean_ap, confusion)
     return figures

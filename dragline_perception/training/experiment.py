@@ -18,6 +18,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from dragline_sim.files import atomic_path, write_text
+
 __all__ = ["EXPERIMENT", "main", "run_experiment"]
 
 #: name -> DragNetConfig changes from the base model (Table 4.4's parameters and scope).
@@ -74,9 +76,9 @@ def run_experiment(
             "precision": figures["precision"],
             "recall": figures["recall"],
         }
-        result_file.write_text(json.dumps(row, indent=2) + "\n")
+        write_text(result_file, json.dumps(row, indent=2) + "\n")
         rows.append(row)
-    (out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_text(out / "results.json", json.dumps(rows, indent=2) + "\n")
     plot_experiment(rows, out / "hparams.png")
     return rows
 
@@ -107,7 +109,8 @@ def plot_experiment(rows: list[dict], path: Path) -> Path:
         ax.grid(True, axis="y", alpha=0.3)
     figure.suptitle("DragNet hyper-parameter experiment (thesis Table 4.4)")
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        figure.savefig(tmp, dpi=110)
     return path
 
 

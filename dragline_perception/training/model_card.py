@@ -18,6 +18,7 @@ from dragline_perception.training.evaluate import (
     SAFETY_THRESHOLD_GRID,
     THESIS_FIGURES,
 )
+from dragline_sim.files import write_text
 
 __all__ = ["VALIDATION_SEED", "write_model_card"]
 
@@ -151,7 +152,7 @@ def write_model_card(
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     json_path = out_dir / "model_card.json"
-    json_path.write_text(json.dumps(card, indent=2) + "\n")
+    write_text(json_path, json.dumps(card, indent=2) + "\n")
     model, train = training["model"], training["train"]
     pct = lambda v: f"{100 * v:.1f} %"  # noqa: E731
     hours = training["training_seconds"] / 3600
@@ -254,7 +255,7 @@ def write_model_card(
         "",
     ]
     md_path = out_dir / "MODEL_CARD.md"
-    md_path.write_text("\n".join(lines))
+    write_text(md_path, "\n".join(lines))
     return json_path, md_path
 
 
@@ -320,7 +321,7 @@ def main(argv=None) -> int:
         else next(p for p in metrics["operating_points"] if p["score_threshold"] == threshold),
     }
     video = video_protocol(detector, score_threshold=args.score_threshold, progress=False)
-    Path(args.eval_dir, "video.json").write_text(json.dumps(video, indent=2) + "\n")
+    write_text(Path(args.eval_dir, "video.json"), json.dumps(video, indent=2) + "\n")
     metrics["video_bucket_detection_rate"] = video["overall"]["detection_rate"]
     metrics["video_sampled_frames"] = video["overall"]["frames"]
     model_file = Path(args.model).resolve()

@@ -30,6 +30,7 @@ from dragline_perception.detection.model import (
 from dragline_perception.errors import ConfigError, ModelFileError
 from dragline_perception.training.batches import FolderBatches, SyntheticBatches
 from dragline_perception.training.config import TrainConfig
+from dragline_sim.files import atomic_path, write_text
 
 __all__ = ["TrainResult", "recalibrate_batch_norm", "train", "write_run_config"]
 
@@ -96,7 +97,7 @@ def write_run_config(path: Path, model_cfg: DragNetConfig, cfg: TrainConfig) -> 
     for table, data in (("model", model_cfg.to_dict()), ("train", cfg.to_dict())):
         lines.append(f"\n[{table}]")
         lines.extend(f"{key} = {value(val)}" for key, val in data.items())
-    path.write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 @torch.no_grad()
@@ -175,7 +176,8 @@ def _plot_loss(csv_path: Path, png_path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(png_path, dpi=110)
+    with atomic_path(png_path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 

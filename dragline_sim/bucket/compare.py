@@ -16,6 +16,7 @@ from dragline_sim.bucket import statistics
 from dragline_sim.bucket.run import prepare_bed, run_bucket_sweep
 from dragline_sim.bucket.scenario import BucketScenario
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_text
 
 METRICS = (
     ("payload_t", "payload", "t"),
@@ -140,7 +141,7 @@ def compare_buckets(
         }
     figures["wall_time_s"] = time.perf_counter() - started
     report_dir.mkdir(parents=True, exist_ok=True)
-    (report_dir / "figures.json").write_text(json.dumps(figures, indent=2))
+    write_text(report_dir / "figures.json", json.dumps(figures, indent=2))
     lines = [
         f"# Bucket comparison: {labels[0]} against {labels[1]}",
         "",
@@ -153,5 +154,5 @@ def compare_buckets(
         f"Runs: `{out_dir}`; wall time {figures['wall_time_s']:.0f} s this call.",
         "",
     ]
-    (report_dir / "report.md").write_text("\n".join(lines))
+    write_text(report_dir / "report.md", "\n".join(lines))
     return figures

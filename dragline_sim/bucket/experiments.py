@@ -27,6 +27,7 @@ from scipy import stats
 from dragline_sim.bucket.run import read_timeseries, run_bucket_sweep
 from dragline_sim.bucket.scenario import BucketScenario, merged_tables, scenario_from_tables
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_text
 
 KINDS = ("fragmentation", "density", "zones", "scaling")
 
@@ -167,7 +168,7 @@ def run_experiment(
         "runs_missing": len(tasks) - len(records),
     }
     report_dir.mkdir(parents=True, exist_ok=True)
-    (report_dir / "figures.json").write_text(json.dumps(figures, indent=2))
+    write_text(report_dir / "figures.json", json.dumps(figures, indent=2))
     _plot(report_dir / f"{experiment.name}.png", runs, experiment.name)
     _write_report(report_dir / "report.md", experiment, runs, findings)
     return figures
@@ -393,4 +394,4 @@ def _write_report(path: Path, experiment: Experiment, runs: list[dict], findings
             f"{s['wall_time_s']:.0f} |"
         )
     lines += ["", f"![{experiment.name}]({experiment.name}.png)", ""]
-    path.write_text("\n".join(lines))
+    write_text(path, "\n".join(lines))

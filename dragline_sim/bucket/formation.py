@@ -28,6 +28,7 @@ from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.insertion import insert_random
 from dragline_sim.dem.packing import SettleCriteria, settle
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import atomic_path
 
 # Table 3.5 (Rangal coal measures, Newlands): the thesis's formation parameters.
 RANGAL = {
@@ -153,10 +154,8 @@ class BinSpec:
 def _save_npz(path: str | Path, **arrays) -> Path:
     """Write ``arrays`` to ``path`` through a temporary file, so a kill never leaves half a file."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        np.savez(tmp, **arrays)
     return path
 
 

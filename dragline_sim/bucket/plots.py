@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.bucket.measure import ZONE_NAMES
+from dragline_sim.files import atomic_path
 
 
 def pyplot():
@@ -66,7 +67,8 @@ def plot_run(folder: str | Path) -> list[Path]:
 
 def save_figure(fig, path: Path, plt) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 

@@ -35,8 +35,9 @@ from dragline_sim.bucket.shapes import BucketShape, bucket_shape
 from dragline_sim.dem.boundaries import TriangleMesh, box_walls
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
-from dragline_sim.dem.run import truncate_csv_after_step
+from dragline_sim.dem.run import check_series_reaches, truncate_csv_after_step
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_json, write_text
 
 
 def bin_box(scenario: BucketScenario, shape: BucketShape):
@@ -83,8 +84,8 @@ def prepare_bed(
     scenario = with_available_threads(scenario, log)
     key = json.dumps(scenario.bed_key(), sort_keys=True)
     bed_file, key_file = folder / "bed.npz", folder / "bed.json"
-    if bed_file.exists() and key_file.exists():
-        saved = json.loads(key_file.read_text())
+    saved = _read_json(key_file, log) if bed_file.exists() else None
+    if saved is not None:
         wanted = scenario.bed_key()
         if not same_bucket:
             saved.pop("bucket", None)
@@ -123,8 +124,21 @@ def prepare_bed(
         f"{time.perf_counter() - started:.0f} s"
     )
     bed.save(bed_file)
-    key_file.write_text(key)
+    write_text(key_file, key)
     return bed
+
+
+def _read_json(path: Path, log) -> dict | None:
+    """A JSON record of the run folder, or None when it is missing or torn (it is then made
+    again: from the checkpoint for a summary, from zero for the wall time)."""
+    try:
+        value = json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (ValueError, UnicodeDecodeError) as err:
+        log(f"{path} is damaged ({err}); it will be made again")
+        return None
+    return value if isinstance(value, dict) else None
 
 
 def packing_path(scenario: BucketScenario, folder: Path) -> Path:
@@ -243,8 +257,9 @@ def run_bucket_fill(
             raise ConfigError(
                 f"{folder} holds a run of a different scenario; use another --out or --fresh"
             )
-        if summary_file.exists():
-            return json.loads(summary_file.read_text())
+        finished = _read_json(summary_file, log)
+        if finished is not None:
+            return finished
     started = time.perf_counter()
     scenario = with_available_threads(scenario, log)
     shape = bucket_shape(scenario)
@@ -254,7 +269,7 @@ def run_bucket_fill(
             (folder / stale).unlink(missing_ok=True)
         for stale in [*folder.glob("particles_*.vtp"), *folder.glob("bucket_*.vtp")]:
             stale.unlink()
-    saved.write_text(scenario.to_toml())
+    write_text(saved, scenario.to_toml())
     shape.write_stl(folder / "bucket.stl")
     if bed_folder:
         bed = prepare_bed(scenario, Path(bed_folder), progress, log, same_bucket=False)
@@ -269,12 +284,12 @@ def run_bucket_fill(
         shape.surface.vertices,
     )
     resumed = checkpoint.exists()
-    earlier = json.loads(wall_file.read_text())["wall_time_s"] if wall_file.exists() else 0.0
+    earlier = float((_read_json(wall_file, log) or {}).get("wall_time_s", 0.0))
 
     def save_checkpoint() -> None:
         sim.save_checkpoint(checkpoint)
         elapsed = earlier + time.perf_counter() - started
-        wall_file.write_text(json.dumps({"wall_time_s": elapsed, "step": sim.step_count}))
+        write_json(wall_file, {"wall_time_s": elapsed, "step": sim.step_count})
         log(
             f"checkpoint at t = {sim.time:.2f} of {path.end_time_s:.2f} s, drag "
             f"{path.drag_distance(sim.time):.1f} m, {elapsed:.0f} s of wall time"
@@ -282,7 +297,10 @@ def run_bucket_fill(
 
     if resumed:
         sim = Simulation.load_checkpoint(checkpoint, threads=scenario.run.threads)
-        truncate_csv_after_step(folder / "timeseries.csv", sim.step_count)
+        series = folder / "timeseries.csv"
+        last_kept = truncate_csv_after_step(series, sim.step_count)
+        measured_every = _every(scenario.run.measure_every_s, sim.dt)
+        check_series_reaches(series, last_kept, sim.step_count, measured_every)
         log(f"resumed at t = {sim.time:.2f} s")
     else:
         sim = build_simulation(scenario, bed, shape, path)
@@ -355,7 +373,7 @@ def run_bucket_fill(
     wall = earlier + time.perf_counter() - started
     summary = summarize(folder, scenario, shape, bed, sim, wall)
     summary["resumed"] = resumed
-    summary_file.write_text(json.dumps(summary, indent=2))
+    write_json(summary_file, summary)
     write_summary_markdown(folder / "summary.md", summary)
     from dragline_sim.bucket.plots import plot_run
 
@@ -445,7 +463,7 @@ def write_summary_markdown(path: Path, s: dict) -> None:
         "`particles.pvd` and `bucket.pvd`.",
         "",
     ]
-    path.write_text("\n".join(lines))
+    write_text(path, "\n".join(lines))
 
 
 def run_from_toml(

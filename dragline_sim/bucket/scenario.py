@@ -37,6 +37,7 @@ Unknown keys are errors (a typo must not pass silently).
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -44,6 +45,7 @@ from pathlib import Path
 from dragline_sim.bucket.drag import DragSpec
 from dragline_sim.bucket.formation import BinSpec, FormationSpec
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import OutputNameError, check_output_name
 
 RUN_DEFAULTS = {
     "name": "bucket_fill",
@@ -71,8 +73,14 @@ class RunSettings:
     alpha_f: float | str = RUN_DEFAULTS["alpha_f"]
 
     def __post_init__(self) -> None:
-        if not self.name or "/" in self.name:
-            raise ConfigError(f"run name must be a plain folder name, got {self.name!r}")
+        try:
+            check_output_name(self.name, "[run] name")
+        except OutputNameError as err:
+            raise ConfigError(str(err)) from err
+        for name in ("seed", "threads"):
+            value, low = getattr(self, name), 0 if name == "seed" else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ConfigError(f"[run] {name} must be an integer >= {low}, got {value!r}")
         if not 0.0 < self.time_step_safety <= 0.5:
             raise ConfigError(f"time_step_safety must lie in (0, 0.5], got {self.time_step_safety}")
         if not self.measure_every_s > 0:
@@ -171,10 +179,44 @@ def _toml_table(values: dict) -> str:
 
 
 def _checked(table: dict, cls, where: str, extra: set[str] = frozenset()) -> dict:
+    """``table`` if its keys are ``cls``'s fields (or ``extra``) and its number fields hold
+    numbers; else a ConfigError naming the key."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"[{where}] must be a table")
     allowed = {f.name for f in fields(cls)} | set(extra)
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ConfigError(f"[{where}]: unknown keys {unknown}; valid: {sorted(allowed)}")
+    numeric = {f.name for f in fields(cls) if f.type in ("float", "int")}
+    for key in sorted(numeric & set(table)):
+        if not _is_number(table[key]):
+            raise ConfigError(f"[{where}] {key} must be a finite number, got {table[key]!r}")
+    return table
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# [formation] contact parameters: each a physical bound, checked before the contact model is
+# built so that the message names the key as the scenario spells it
+FORMATION_BOUNDS = {
+    "effective_modulus_pa": ("must be positive (E*, Pa)", lambda v: v > 0),
+    "stiffness_ratio": ("must be positive (k* = k_n/k_s)", lambda v: v > 0),
+    "friction": ("must be >= 0 (ball-ball mu)", lambda v: v >= 0),
+    "bucket_friction": ("must be >= 0 (soil-metal mu_sm)", lambda v: v >= 0),
+    "rolling_friction": ("must be >= 0", lambda v: v >= 0),
+    "surface_energy": ("must be >= 0 (J/m^2)", lambda v: v >= 0),
+    "normal_damping_ratio": ("must lie in [0, 1)", lambda v: 0 <= v < 1),
+    "shear_damping_ratio": ("must lie in [0, 1)", lambda v: 0 <= v < 1),
+    "rolling_damping_ratio": ("must lie in [0, 1)", lambda v: 0 <= v < 1),
+}
+
+
+def _check_formation(table: dict, where: str) -> dict:
+    for key, (requirement, ok) in FORMATION_BOUNDS.items():
+        if key in table and not ok(table[key]):
+            raise ConfigError(f"{where} [formation]: {key} {requirement}, got {table[key]!r}")
     return table
 
 
@@ -200,10 +242,16 @@ def scenario_from_tables(data: dict, source_dir: Path = Path("."), where: str = 
     unknown = sorted(set(data) - {"run", "bucket", "formation", "bin", "drag"})
     if unknown:
         raise ConfigError(f"{where}: unknown tables {unknown}")
-    run = RunSettings(**_checked(data.get("run", {}), RunSettings, "run"))
+    try:
+        run = RunSettings(**_checked(data.get("run", {}), RunSettings, "run"))
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from err
     if "formation" not in data or "bulk_density_kg_per_m3" not in data["formation"]:
         raise ConfigError(f"{where}: [formation] needs bulk_density_kg_per_m3 (kg/m^3)")
-    formation = FormationSpec(**_checked(data["formation"], FormationSpec, "formation"))
+    formation_table = _check_formation(
+        _checked(data["formation"], FormationSpec, "formation"), where
+    )
+    formation = FormationSpec(**formation_table)
     bin_table = dict(_checked(data.get("bin", {}), BinSpec, "bin", {"calibration_region_m"}))
     calibration_region_m = float(bin_table.pop("calibration_region_m", 1.0))
     if not calibration_region_m > 0:
@@ -245,8 +293,11 @@ def _check_bucket(bucket: dict, where: str) -> None:
             )
         if not isinstance(bucket["capacity_m3"], int | float) or not bucket["capacity_m3"] > 0:
             raise ConfigError(f"{where} [bucket]: capacity_m3 must be a positive number (m^3)")
-    if not bucket.get("mass_kg", 37000.0) > 0:
-        raise ConfigError(f"{where} [bucket]: mass_kg must be positive")
+    for key in ("scale", "rated_capacity_m3", "mass_kg"):
+        if key in bucket and not (_is_number(bucket[key]) and bucket[key] > 0):
+            raise ConfigError(
+                f"{where} [bucket]: {key} must be a positive number, got {bucket[key]!r}"
+            )
 
 
 def load_scenario(path: str | Path) -> BucketScenario:

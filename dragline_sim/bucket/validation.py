@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.bucket.scenario import BucketScenario
+from dragline_sim.files import write_text
 
 # Table 3.6, experimental rows (O'Beirne's Newlands field trial): (bulk density kg/m^3, payload t)
 FIELD_PAYLOADS = np.array(
@@ -208,7 +209,7 @@ def write_report(report_dir: Path, base: BucketScenario, summaries: list[dict], 
         "runs": len(shapes),
         "per_run": shapes,
     }
-    (report_dir / "figures.json").write_text(json.dumps(figures, indent=2))
+    write_text(report_dir / "figures.json", json.dumps(figures, indent=2))
     f = base.formation
     lines = [
         "# Newlands validation: payload against bulk density (thesis Table 3.6)",
@@ -273,7 +274,7 @@ def write_report(report_dir: Path, base: BucketScenario, summaries: list[dict], 
         f"{f.radius_scale}; bin {base.bin}; drag {base.drag}.",
         "",
     ]
-    (report_dir / "report.md").write_text("\n".join(lines))
+    write_text(report_dir / "report.md", "\n".join(lines))
 
 
 def _bucket_line(base: BucketScenario) -> str:

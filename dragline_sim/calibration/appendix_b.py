@@ -37,6 +37,7 @@ from dragline_sim.calibration.models import (
     score,
     train_test_indices,
 )
+from dragline_sim.files import atomic_path
 
 __all__ = [
     "APPENDIX_B_COLUMNS",
@@ -181,7 +182,7 @@ def _table(values: np.ndarray, lines: np.ndarray, tokens: tuple) -> AppendixBTab
 def write_appendix_b_csv(table: AppendixBTable, path: str | Path) -> Path:
     """Write the table as CSV: a ``#`` header (source, units), then the printed values."""
     path = Path(path)
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         f.write(_CSV_HEADER)
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(("thesis_line", *APPENDIX_B_COLUMNS))

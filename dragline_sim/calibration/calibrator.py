@@ -72,11 +72,13 @@ from dragline_sim.calibration.models import (
 
 __all__ = [
     "MODEL_FILE",
+    "PROPERTY_BOUNDS",
     "TARGET_MODEL_UNITS",
     "CalibrationModel",
     "CalibrationTraining",
     "LN_CANDIDATES",
     "RELATIVE_TARGETS",
+    "check_properties",
     "code_version",
     "held_out_split",
     "load_calibration_model",
@@ -104,6 +106,31 @@ RELATIVE_TARGETS = frozenset({"effective_modulus"})
 LN_CANDIDATES = frozenset({"friction"})
 _PROPERTIES = ("youngs_modulus", "resilient_modulus", "poisson_ratio", "friction_coefficient")
 _RATIO = "resilient_modulus / youngs_modulus"
+#: what a formation's measured property must satisfy to be physical: (requirement, test)
+PROPERTY_BOUNDS = MappingProxyType(
+    {
+        "youngs_modulus": ("a positive modulus (Pa)", lambda v: v > 0),
+        "resilient_modulus": ("a positive modulus (Pa)", lambda v: v > 0),
+        "poisson_ratio": (
+            "in (-1, 0.5) (an isotropic solid's range; positive nu, thesis v_pr = -nu)",
+            lambda v: -1.0 < v < 0.5,
+        ),
+        "friction_coefficient": (">= 0 (mu_f, eq. 3.26)", lambda v: v >= 0),
+    }
+)
+
+
+def check_properties(properties: Mapping[str, ArrayLike], spell=lambda name: name) -> None:
+    """Raise CalibrationDataError naming the first property (as ``spell(name)`` writes it, e.g.
+    a CLI flag) that is not finite or not physical (:data:`PROPERTY_BOUNDS`); absent ones pass."""
+    for name, (requirement, ok) in PROPERTY_BOUNDS.items():
+        if name not in properties or properties[name] is None:
+            continue
+        values = np.atleast_1d(np.asarray(properties[name], dtype=np.float64))
+        bad = ~(np.isfinite(values) & ok(values))
+        if np.any(bad):
+            value = values[int(np.argmax(bad))]
+            raise CalibrationDataError(f"{spell(name)} must be {requirement}, got {value:.6g}")
 
 
 @dataclass(frozen=True)

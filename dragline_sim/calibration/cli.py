@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from dragline_sim.errors import ConfigError, DraglineSimError
+from dragline_sim.files import write_json, write_text
 
 # the committed triaxial results: generation appends here, across sessions (issue 5's dataset)
 COMMITTED_RESULTS = Path(__file__).resolve().parent / "data" / "triaxial_results.jsonl"
@@ -43,8 +44,30 @@ def _search_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _flag(name: str) -> str:
+    """The CLI flag of a property or option name: ``youngs_modulus`` -> ``--youngs-modulus``."""
+    return "--" + name.replace("_", "-")
+
+
+def _check_properties(properties: dict) -> None:
+    """Refuse physically impossible measured properties before any model is read."""
+    from dragline_sim.calibration.calibrator import check_properties
+
+    check_properties(properties, spell=_flag)
+
+
+def _at_least(args, low: int, *names: str) -> None:
+    for name in names:
+        value = getattr(args, name)
+        if value is not None and value < low:
+            raise ConfigError(f"{_flag(name)} must be {low} or more, got {value}")
+
+
 def _settings(args):
     from dragline_sim.calibration.models import SearchSettings
+
+    _at_least(args, 1, "combinations", "jobs")
+    _at_least(args, 2, "cv_folds")
 
     return replace(
         SearchSettings(),
@@ -273,8 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             from dragline_sim.calibration import generate
             from dragline_sim.sweep import load_results, run_sweep
 
-            if args.stage < 1:
-                raise ConfigError(f"--stage must be 1 or more, got {args.stage}")
+            _at_least(args, 1, "stage", "points", "workers", "threads")
+            _check_particles(args.particles)
             earlier = [
                 r for r in load_results(args.results)
                 if generate.stage_of(r["key"]) < args.stage
@@ -326,13 +349,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "predict":
             from dragline_sim.calibration.calibrator import load_calibration_model
 
-            model = load_calibration_model(args.model)
             properties = {
                 "youngs_modulus": args.youngs_modulus,
                 "resilient_modulus": args.resilient_modulus,
                 "poisson_ratio": args.poisson_ratio,
                 "friction_coefficient": args.friction_coefficient,
             }
+            _check_properties(properties)
+            model = load_calibration_model(args.model)
             for reason in model.outside_training(properties):
                 print(f"warning: {reason}", file=sys.stderr)
             print(json.dumps(model.predict(properties), indent=2))
@@ -357,15 +381,19 @@ def _formation(args) -> int:
     )
     from dragline_sim.sweep import load_results
 
-    if args.threads:
-        numba.set_num_threads(args.threads)
-    model = load_calibration_model(args.model)
     target = {
         "youngs_modulus": args.youngs_modulus,
         "resilient_modulus": args.resilient_modulus,
         "poisson_ratio": args.poisson_ratio,
         "friction_coefficient": args.friction_coefficient,
     }
+    _check_properties(target)
+    _at_least(args, 0, "refinements")
+    _at_least(args, 1, "threads")
+    settings = _triaxial_settings(args)
+    if args.threads:
+        numba.set_num_threads(args.threads)
+    model = load_calibration_model(args.model)
     outside = model.outside_training(target)
     for reason in outside:
         print(f"warning: {reason}", file=sys.stderr)
@@ -374,15 +402,6 @@ def _formation(args) -> int:
         errors = ", ".join(f"{k} {v:+.2f} %" for k, v in step.errors_pct.items())
         print(f"step {index}: {dict(step.parameters)} -> {errors}", flush=True)
 
-    settings = {"particle_count": args.particles}
-    for item in args.setting:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--setting takes NAME=VALUE, got {item!r}")
-        try:
-            settings[name.strip()] = json.loads(value)
-        except json.JSONDecodeError:
-            settings[name.strip()] = value
     samples = None
     if args.refine == "secant" and args.refinements:
         from dragline_sim.calibration.generate import point_samples
@@ -417,18 +436,49 @@ def _formation(args) -> int:
         "checkpoint": str(checkpoint),
         "outside_training": outside,
     }
-    (out / "round_trip.json").write_text(json.dumps(record, indent=2) + "\n")
-    (out / "round_trip.md").write_text(round_trip_markdown(target, steps, args.refine, outside))
+    write_json(out / "round_trip.json", record)
+    write_text(out / "round_trip.md", round_trip_markdown(target, steps, args.refine, outside))
     if args.figures:
         figures_path = Path(args.figures)
         figures = json.loads(figures_path.read_text()) if figures_path.exists() else {}
         figures["rangal_error_pct_before"] = dict(steps[0].errors_pct)
         figures["rangal_error_pct_after"] = dict(best_step(steps).errors_pct)
         figures["rangal_round_trip"] = record
-        figures_path.parent.mkdir(parents=True, exist_ok=True)
-        figures_path.write_text(json.dumps(figures, indent=2) + "\n")
+        write_json(figures_path, figures)
     print((out / "round_trip.md").read_text())
     return 0
+
+
+def _check_particles(count: int) -> None:
+    """``--particles``: the specimen size TriaxialSettings accepts, refused before any work."""
+    from dragline_sim.triaxial.settings import TriaxialSettings
+
+    try:
+        TriaxialSettings(particle_count=count)
+    except ConfigError as err:
+        raise ConfigError(f"--particles: {err}") from err
+
+
+def _triaxial_settings(args) -> dict:
+    """``--particles`` and the ``--setting NAME=VALUE`` overrides, checked as TriaxialSettings
+    checks them before the model is read or any test is run."""
+    from dragline_sim.triaxial.settings import TriaxialSettings
+
+    _check_particles(args.particles)
+    settings = {"particle_count": args.particles}
+    for item in args.setting:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--setting takes NAME=VALUE, got {item!r}")
+        try:
+            settings[name.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            settings[name.strip()] = value
+    try:
+        TriaxialSettings.from_mapping(settings)
+    except (ConfigError, TypeError) as err:
+        raise ConfigError(f"--setting: {err}") from err
+    return settings
 
 
 if __name__ == "__main__":

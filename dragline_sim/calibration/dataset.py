@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dragline_sim.calibration.errors import CalibrationDataError
+from dragline_sim.files import atomic_path
 
 __all__ = [
     "COLUMN_UNITS",
@@ -155,9 +156,8 @@ def write_dataset_csv(dataset: CalibrationDataset, path: str | Path) -> Path:
     """Write ``dataset`` as CSV with a units comment line; floats round-trip exactly. The
     folder is made if missing."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     names = list(COLUMN_UNITS)
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         f.write("# units: " + ", ".join(f"{n} [{u}]" for n, u in COLUMN_UNITS.items()) + "\n")
         writer = csv.writer(f)
         writer.writerow(names)

@@ -32,6 +32,7 @@ from scipy.stats import qmc
 
 from dragline_sim.calibration.dataset import CalibrationDataset, dataset_from_columns
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_text
 from dragline_sim.sweep import Task, load_results
 
 PRESSURES_PA = (1e6, 2e6, 3e6)
@@ -305,5 +306,5 @@ def point_samples(records: Sequence[dict]) -> list[tuple[dict, dict]]:
 
 def write_provenance(path: str | Path, provenance: dict) -> Path:
     path = Path(path)
-    path.write_text(json.dumps(provenance, indent=2) + "\n")
+    write_text(path, json.dumps(provenance, indent=2) + "\n")
     return path

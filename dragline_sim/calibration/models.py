@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -54,6 +53,7 @@ from xgboost import XGBRegressor
 
 from dragline_sim.calibration.errors import CalibrationDataError
 from dragline_sim.calibration.reference import CARET_XGBTREE_RANGES
+from dragline_sim.files import append_json_line, read_json_lines, write_text
 
 __all__ = [
     "THESIS_TO_SKLEARN",
@@ -431,20 +431,21 @@ class SearchRecord:
         path.parent.mkdir(parents=True, exist_ok=True)
         scores: dict[int, tuple[dict, float]] = {}
         if not path.exists() or path.stat().st_size == 0:
-            path.write_text(json.dumps({"key": key}) + "\n")
+            write_text(path, json.dumps({"key": key}) + "\n")
             return cls(path, scores)
         data = path.read_bytes()
-        lines = data.split(b"\n")
-        complete, tail = lines[:-1], lines[-1]
-        if tail:  # the last line has no newline: a write cut short
-            with path.open("r+b") as f:
-                f.truncate(len(data) - len(tail))
         try:
-            header = json.loads(complete[0])
+            entries, sound, _torn = read_json_lines(data)
+            if sound < len(data):  # a last line cut short by a kill: only those bytes go
+                with path.open("r+b") as f:
+                    f.truncate(sound)
+            elif not data.endswith(b"\n"):  # a whole last record that lost its newline
+                with path.open("ab") as f:
+                    f.write(b"\n")
+            header = entries[0]
             if header.get("key") != key:
                 raise ValueError(f"its key {header.get('key')!r} is not this search's")
-            for line in complete[1:]:
-                entry = json.loads(line)
+            for entry in entries[1:]:
                 scores[int(entry["combination"])] = (dict(entry["params"]), float(entry["cv_rmse"]))
         except (IndexError, KeyError, TypeError, ValueError) as err:
             raise CalibrationDataError(
@@ -455,9 +456,7 @@ class SearchRecord:
     def append(self, combination: int, params: dict, cv_rmse: float) -> None:
         line = {"combination": combination, "params": params, "cv_rmse": cv_rmse}
         with self.path.open("a") as f:
-            f.write(json.dumps(line) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+            append_json_line(f, line)
 
 
 def fit_polynomial(features: np.ndarray, target: np.ndarray) -> PolynomialModel:

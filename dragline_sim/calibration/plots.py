@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.calibration.evaluation import CumulativeGains, LearningCurve, PartialDependence
+from dragline_sim.files import atomic_path
 
 __all__ = [
     "plot_cumulative_gains",
@@ -33,7 +34,8 @@ def _pyplot():
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     _pyplot().close(fig)
     return path
 

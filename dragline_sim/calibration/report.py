@@ -51,6 +51,7 @@ from dragline_sim.calibration.plots import (
     plot_predicted_vs_actual,
 )
 from dragline_sim.calibration.reference import TABLE_5_1
+from dragline_sim.files import write_text
 from dragline_sim.symbols import THESIS_SYMBOLS
 
 __all__ = [
@@ -383,7 +384,7 @@ def write_calibration_report(
         pngs += _appendix_plots(appendix, folder)
     figures = _to_json(calibration_figures(training, appendix, appendix_table))
     json_path = folder / "figures.json"
-    json_path.write_text(json.dumps(figures, indent=2, allow_nan=False) + "\n")
+    write_text(json_path, json.dumps(figures, indent=2, allow_nan=False) + "\n")
     md_path = folder / "calibration.md"
-    md_path.write_text(calibration_markdown(figures, tuple(p.name for p in pngs)))
+    write_text(md_path, calibration_markdown(figures, tuple(p.name for p in pngs)))
     return {"figures": json_path, "markdown": md_path, **{p.stem: p for p in pngs}}

@@ -44,6 +44,7 @@ from scipy.spatial import cKDTree
 from scipy.stats import qmc
 
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_json
 
 __all__ = [
     "PARAMETERS",
@@ -306,8 +307,5 @@ def load_or_make_plan(
             )
         return plan, False
     plan = targeted_plan(samples, count, stage, seed)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps(plan, indent=1) + "\n")
-    temporary.replace(path)
+    write_json(path, plan, indent=1)
     return plan, True

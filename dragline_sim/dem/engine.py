@@ -41,6 +41,7 @@ from dragline_sim.errors import (
     DraglineSimError,
     SimulationBlowUpError,
 )
+from dragline_sim.files import atomic_path
 
 CHECKPOINT_VERSION = 3  # 3: rolling-resistance histories (version 2 files load without)
 
@@ -601,9 +602,8 @@ class Simulation:
             ],
         }
         arrays["meta_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez(tmp, **arrays)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:  # a kill leaves the previous checkpoint whole
+            np.savez(tmp, **arrays)
         return path
 
     @classmethod

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import base64
 import math
-import os
 import struct
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -28,6 +27,7 @@ from types import TracebackType
 import numpy as np
 
 from dragline_sim.errors import ConfigError, MeshError
+from dragline_sim.files import atomic_path, write_bytes
 
 __all__ = ["TimeSeriesCsv", "write_mesh_vtk", "write_particles_vtk", "write_pvd"]
 
@@ -85,13 +85,11 @@ def _check_arrays(
 def _write_xml(path: str | Path, root: ET.Element) -> None:
     """Write ``root`` as an XML file, atomically (temporary file in the same folder, renamed)."""
     target = Path(path)
-    tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
     ET.indent(root)
     try:
-        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-        os.replace(tmp, target)
+        with atomic_path(target) as tmp:
+            ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     except OSError as err:
-        tmp.unlink(missing_ok=True)
         raise ConfigError(f"cannot write {target}: {err.strerror}") from err
 
 
@@ -257,22 +255,19 @@ class TimeSeriesCsv:
             raise ConfigError(f"cannot open time series {self.path}: {err.strerror}") from err
 
     def _prepare_resume(self, header: str) -> None:
-        with open(self.path, "rb+") as f:
-            existing = f.readline().decode("utf-8", "replace").rstrip("\r\n")
-            if existing != header:
-                raise ConfigError(
-                    f"{self.path} already exists with columns [{existing}], but this run writes "
-                    f"[{header}]; choose another output path or move the old file away"
-                )
-            f.seek(0, os.SEEK_END)
-            size = f.tell()
-            f.seek(max(0, size - 65536))
-            tail = f.read()
-            cut = tail.rfind(b"\n")
-            if cut < 0 and size == len(tail):  # only the header, its newline missing
-                f.write(b"\n")
-            elif not tail.endswith(b"\n"):  # drop a partial row left when a run was killed
-                f.truncate(size - len(tail) + cut + 1)
+        data = self.path.read_bytes()
+        existing = data.split(b"\n", 1)[0].decode("utf-8", "replace").rstrip("\r")
+        if existing != header:
+            raise ConfigError(
+                f"{self.path} already exists with columns [{existing}], but this run writes "
+                f"[{header}]; choose another output path or move the old file away"
+            )
+        if data.endswith(b"\n"):
+            return
+        # a partial row left when a run was killed (or the header's newline missing): the
+        # complete prefix replaces the file atomically, never cut in place
+        cut = data.rfind(b"\n")
+        write_bytes(self.path, data + b"\n" if cut < 0 else data[: cut + 1])
 
     def append(self, values: Mapping[str, float | int | bool]) -> None:
         """Write one row; ``values`` maps exactly the columns to numbers (Python or numpy scalars).

@@ -17,8 +17,9 @@ raises :class:`~dragline_sim.errors.PackingFileError` naming the file and line.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -26,6 +27,7 @@ from typing import TextIO
 import numpy as np
 
 from dragline_sim.errors import PackingFileError
+from dragline_sim.files import atomic_path
 
 __all__ = [
     "Packing",
@@ -268,7 +270,7 @@ def write_csv(path: str | Path, packing: Packing) -> None:
         for key, corner in zip(_BOX_KEYS, (packing.box_lo, packing.box_hi), strict=True):
             comments.append(f"# {key}=" + " ".join(_FLOAT % v for v in corner))
     fmt = ",".join([_FLOAT] * len(names) + ["%d"])
-    with _open(path, "w") as f:
+    with _writing(path) as f:
         f.write("\n".join(comments) + "\n" + ",".join([*names, "id"]) + "\n")
         f.writelines(_rows(np.hstack([*columns, packing.ids[:, None]]), fmt))
 
@@ -276,6 +278,16 @@ def write_csv(path: str | Path, packing: Packing) -> None:
 def _rows(table: np.ndarray, fmt: str) -> list[str]:
     """Lines of ``table`` (N, C) formatted with ``fmt`` (``%d`` columns must hold integers)."""
     return [fmt % tuple(row) + "\n" for row in table.tolist()]
+
+
+@contextlib.contextmanager
+def _writing(path: str | Path) -> Iterator[TextIO]:
+    """A text file that replaces ``path`` atomically when the block ends without an error."""
+    try:
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+            yield f
+    except OSError as err:
+        raise PackingFileError(f"cannot write packing file {path}: {err.strerror}") from err
 
 
 def _open(path: str | Path, mode: str = "r") -> TextIO:
@@ -493,9 +505,13 @@ def write_lammps_dump(
     head += f"ITEM: TIMESTEP\n{int(timestep)}\nITEM: NUMBER OF ATOMS\n{packing.n_particles}\n"
     head += "ITEM: BOX BOUNDS ff ff ff\n" + _box_lines(lo, hi, ("", "", ""))
     head += "ITEM: ATOMS id type " + " ".join(names) + "\n"
-    with _open(path, "a" if append else "w") as f:
-        f.write(head)
-        f.writelines(rows)
+    snapshot = head + "".join(rows)
+    if append:  # one write call: a kill leaves the earlier snapshots whole
+        with _open(path, "a") as f:
+            f.write(snapshot)
+    else:
+        with _writing(path) as f:
+            f.write(snapshot)
 
 
 def write_lammps_data(
@@ -544,7 +560,7 @@ def write_lammps_data(
     ids = packing.ids[:, None]
     atoms = np.column_stack([ids, np.ones(n), 2.0 * packing.radius, rho, packing.position])
     spins = np.hstack([ids, packing.velocity, np.zeros((n, 3))])
-    with _open(path, "w") as f:
+    with _writing(path) as f:
         f.write("LAMMPS data file (atom_style sphere, SI units) written by dragline_sim\n\n")
         f.write(f"{n} atoms\n1 atom types\n\n")
         f.write(_box_lines(lo, hi, (" xlo xhi", " ylo yhi", " zlo zhi")))

@@ -12,8 +12,6 @@ Run folder layout::
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import time
 from dataclasses import replace
@@ -23,6 +21,7 @@ from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.output import TimeSeriesCsv, write_mesh_vtk, write_particles_vtk, write_pvd
 from dragline_sim.dem.scenario import Scenario, build_simulation, parse_scenario
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import write_bytes, write_json, write_text
 
 
 def _columns(sim: Simulation) -> list[str]:
@@ -82,17 +81,53 @@ def _same_run(saved_text: str, scenario: Scenario) -> bool:
     ) == replace(scenario, text="")
 
 
-def truncate_csv_after_step(path: Path, last_step: int) -> None:
-    """Drop rows written after the checkpoint we resume from (they will be recomputed)."""
+def truncate_csv_after_step(path: Path, last_step: int) -> int | None:
+    """Drop the rows written after the checkpoint we resume from (they will be recomputed).
+
+    The kept rows are the header and the complete rows (ended by their newline) whose ``step``
+    (first column) is at most ``last_step``, byte for byte as they were, so line endings are
+    never changed. Nothing is rewritten in place: when rows are dropped, the kept prefix is
+    written to a new file that replaces the old one atomically, so a kill at any instant leaves
+    either the old series or the cut one. Returns the step of the last kept row (None if the
+    file is missing or holds no rows).
+    """
     if not path.exists():
+        return None
+    data = path.read_bytes()
+    header_end = data.find(b"\n")
+    if header_end < 0:
+        return None
+    kept_end = header_end + 1
+    last_kept = None
+    while kept_end < len(data):
+        line_end = data.find(b"\n", kept_end)
+        if line_end < 0:
+            break  # a row cut short by a kill
+        first = data[kept_end:line_end].split(b",", 1)[0].strip()
+        if not first.isdigit() or int(first) > last_step:
+            break
+        last_kept = int(first)
+        kept_end = line_end + 1
+    if kept_end != len(data):
+        write_bytes(path, data[:kept_end])
+    return last_kept
+
+
+def check_series_reaches(path: Path, last_kept: int | None, checkpoint_step: int,
+                         output_every: int) -> None:  # fmt: skip
+    """Refuse to resume when the time series lost rows the checkpoint already passed (a file
+    deleted or emptied by hand, or by a tool outside this one): carrying on would leave a gap
+    without a word."""
+    if output_every <= 0:
         return
-    with path.open(newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        return
-    kept = [rows[0]] + [r for r in rows[1:] if r and r[0].isdigit() and int(r[0]) <= last_step]
-    with path.open("w", newline="") as f:
-        csv.writer(f).writerows(kept)
+    expected = (checkpoint_step // output_every) * output_every
+    if last_kept is None or last_kept < expected:
+        have = "no rows" if last_kept is None else f"rows up to step {last_kept}"
+        raise ConfigError(
+            f"{path} holds {have}, but the checkpoint is at step {checkpoint_step} and rows "
+            f"were written every {output_every} steps up to {expected}: rows are missing. "
+            "Rerun with --fresh, or restore the file, rather than resume with a gap"
+        )
 
 
 class RunFolder:
@@ -149,8 +184,10 @@ def run_scenario(
                 f"{folder} holds a run of a different scenario; use another --out or --fresh"
             )
         sim = Simulation.load_checkpoint(checkpoint, threads=s.threads)
-        saved_scenario.write_text(scenario.text)  # the scenario as now run (steps may grow)
-        truncate_csv_after_step(folder / "timeseries.csv", sim.step_count)
+        series = folder / "timeseries.csv"
+        last_kept = truncate_csv_after_step(series, sim.step_count)
+        check_series_reaches(series, last_kept, sim.step_count, s.output_every)
+        write_text(saved_scenario, scenario.text)  # the scenario as now run (steps may grow)
         resumed = True
     else:
         for stale in ("timeseries.csv", "checkpoint.npz", "summary.json"):
@@ -158,7 +195,7 @@ def run_scenario(
         for stale in [*folder.glob("particles_*.vtp"), *folder.glob("meshes_*.vtp")]:
             stale.unlink()
         sim = build_simulation(scenario, progress=progress)
-        saved_scenario.write_text(scenario.text)
+        write_text(saved_scenario, scenario.text)
     outputs = RunFolder(folder, sim)
     if not resumed:
         outputs.record(sim)
@@ -209,5 +246,5 @@ def run_scenario(
         "wall_time_s": time.perf_counter() - started,
         "folder": str(folder),
     }
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_json(folder / "summary.json", summary)
     return summary

@@ -53,6 +53,7 @@ from dragline_sim.dem.contact import LinearContactModel
 from dragline_sim.dem.engine import Simulation
 from dragline_sim.dem.insertion import insert_random
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import OutputNameError, check_output_name
 
 SOURCES = ("deposit", "expand", "random", "file")
 PLANE_REQUIRED = {"point_m", "normal"}
@@ -62,6 +63,7 @@ MESH_REQUIRED = {"file"}
 MESH_OPTIONAL = {"scale", "name", "contact", "linear_velocity_m_per_s",
                  "angular_velocity_rad_per_s", "center_m", "waypoint_times_s",
                  "waypoint_positions_m", "waypoint_rotations_rad"}  # fmt: skip
+CONTACT_CHOICES = {"normal_spring", "normal_dashpot", "shear_dashpot", "friction_limit"}
 
 
 @dataclass(frozen=True)
@@ -119,10 +121,11 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
         raise ConfigError(f"{where}: unknown tables {sorted(unknown)}")
     run = _table(data, "simulation", set(RunSettings.__dataclass_fields__), where)
     if "gravity_m_per_s2" in run:
-        run["gravity_m_per_s2"] = tuple(float(g) for g in run["gravity_m_per_s2"])
+        run["gravity_m_per_s2"] = tuple(
+            _vector(run["gravity_m_per_s2"], "simulation.gravity_m_per_s2", where)
+        )
     settings = RunSettings(**run)
-    if settings.steps < 0:
-        raise ConfigError(f"{where}: simulation.steps must be >= 0")
+    _check_settings(settings, where)
     particles = _table(
         data,
         "particles",
@@ -142,8 +145,7 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
     )
     if particles.get("source", "deposit") not in SOURCES:
         raise ConfigError(f"{where}: particles.source must be one of {SOURCES}")
-    if particles.get("source", "deposit") != "file" and "size" in particles:
-        size_distribution.from_config(particles["size"])  # a bad size table fails here
+    _check_particles(particles, where)
     contact = data.get("contact", {})
     if "ball" not in contact:
         raise ConfigError(f"{where}: a [contact.ball] table is required")
@@ -164,10 +166,13 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
                     f"{sorted(unknown_keys)}; valid keys: {sorted(required | optional)}"
                 )
             if "contact" in entry:
-                LinearContactModel.from_config(entry["contact"])
-    ball = LinearContactModel.from_config(contact["ball"])
-    wall = LinearContactModel.from_config(contact["wall"]) if "wall" in contact else None
+                _contact_model(entry["contact"], f"[[{kind}]] entry {k} contact", where)
+            _check_boundary(kind, k, entry, where)
+    ball = _contact_model(contact["ball"], "[contact.ball]", where)
+    wall = _contact_model(contact["wall"], "[contact.wall]", where) if "wall" in contact else None
     box = _table(data, "box", {"lo_m", "hi_m", "top"}, where) or None
+    if box:
+        _check_region(box, "box", "lo_m", "hi_m", where)
     return Scenario(
         settings=settings,
         particles=particles,
@@ -179,6 +184,117 @@ def parse_scenario(text: str, source_dir: Path = Path("."), where: str = "scenar
         source_dir=source_dir,
         text=text,
     )
+
+
+def _fail(where: str, field: str, what: str, value: Any) -> ConfigError:
+    return ConfigError(f"{where}: {field} must be {what}, got {value!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _positive(value: Any, field: str, where: str) -> None:
+    if not (_is_number(value) and value > 0):
+        raise _fail(where, field, "a positive finite number", value)
+
+
+def _int_at_least(value: Any, low: int, field: str, where: str) -> None:
+    if not (_is_int(value) and value >= low):
+        raise _fail(where, field, f"an integer >= {low}", value)
+
+
+def _vector(value: Any, field: str, where: str) -> list[float]:
+    """Three finite numbers (a position or vector in SI), as floats."""
+    if not (isinstance(value, list | tuple) and len(value) == 3 and all(map(_is_number, value))):
+        raise _fail(where, field, "three finite numbers [x, y, z]", value)
+    return [float(v) for v in value]
+
+
+def _check_settings(s: RunSettings, where: str) -> None:
+    """The [simulation] table: a safe run name, counts and intervals, a positive time step."""
+    try:
+        check_output_name(s.name, "simulation.name")
+    except OutputNameError as err:
+        raise ConfigError(f"{where}: {err}") from err
+    for field_name in ("steps", "output_every", "snapshot_every", "checkpoint_every", "seed"):
+        _int_at_least(getattr(s, field_name), 0, f"simulation.{field_name}", where)
+    if s.dt_s is not None:
+        _positive(s.dt_s, "simulation.dt_s (time step, s)", where)
+    if not (_is_number(s.time_step_safety) and 0 < s.time_step_safety <= 1):
+        raise _fail(where, "simulation.time_step_safety", "in (0, 1]", s.time_step_safety)
+    if s.threads is not None:
+        _int_at_least(s.threads, 1, "simulation.threads", where)
+    if not (_is_number(s.local_damping) and 0 <= s.local_damping < 1):
+        raise _fail(where, "simulation.local_damping", "in [0, 1)", s.local_damping)
+
+
+def _check_particles(p: dict, where: str) -> None:
+    """The [particles] table: what a non-file source needs, and physical values."""
+    source = p.get("source", "deposit")
+    if source == "file":
+        if not (isinstance(p.get("file"), str) and p["file"]):
+            raise _fail(where, "particles.file (source = 'file')", "a file name", p.get("file"))
+    else:
+        for key in ("count", "size", "region_lo_m", "region_hi_m"):
+            if key not in p:
+                raise ConfigError(f"{where}: particles.{key} is required for source = {source!r}")
+        _int_at_least(p["count"], 1, "particles.count (number of particles)", where)
+        try:
+            size_distribution.from_config(p["size"])
+        except ConfigError as err:
+            raise ConfigError(f"{where}: particles.size: {err}") from err
+        _check_region(p, "particles", "region_lo_m", "region_hi_m", where)
+    if "density_kg_per_m3" in p:
+        _positive(p["density_kg_per_m3"], "particles.density_kg_per_m3", where)
+    if "target_porosity" in p and not (
+        _is_number(p["target_porosity"]) and 0 < p["target_porosity"] < 1
+    ):
+        raise _fail(where, "particles.target_porosity", "in (0, 1)", p["target_porosity"])
+    if "settle_max_speed_m_per_s" in p:
+        _positive(p["settle_max_speed_m_per_s"], "particles.settle_max_speed_m_per_s", where)
+    if "settle_max_steps" in p:
+        _int_at_least(p["settle_max_steps"], 1, "particles.settle_max_steps", where)
+
+
+def _check_region(table: dict, name: str, lo_key: str, hi_key: str, where: str) -> None:
+    """Corners ``table[lo_key]``, ``table[hi_key]``: three numbers each, hi above lo."""
+    field_lo, field_hi = f"{name}.{lo_key}", f"{name}.{hi_key}"
+    if lo_key not in table or hi_key not in table:
+        raise ConfigError(f"{where}: {field_lo} and {field_hi} are both required")
+    lo = _vector(table[lo_key], field_lo, where)
+    hi = _vector(table[hi_key], field_hi, where)
+    if not all(h > low for low, h in zip(lo, hi, strict=True)):
+        raise ConfigError(f"{where}: {field_hi} {hi} must lie above {field_lo} {lo} on every axis")
+
+
+def _check_boundary(kind: str, index: int, entry: dict, where: str) -> None:
+    """A [[planes]] entry's point and normal, a [[meshes]] entry's scale."""
+    field_prefix = f"[[{kind}]] entry {index}:"
+    if kind == "planes":
+        _vector(entry["point_m"], f"{field_prefix} point_m", where)
+        normal = _vector(entry["normal"], f"{field_prefix} normal", where)
+        if not any(normal):
+            raise _fail(where, f"{field_prefix} normal", "a non-zero vector", entry["normal"])
+    elif "scale" in entry:
+        _positive(entry["scale"], f"{field_prefix} scale", where)
+
+
+def _contact_model(config: Any, table: str, where: str) -> LinearContactModel:
+    """A LinearContactModel from a contact table; errors name the table and the key."""
+    if not isinstance(config, dict):
+        raise ConfigError(f"{where}: {table} must be a table")
+    for key, value in config.items():
+        if key not in CONTACT_CHOICES and not (_is_number(value) or value == math.inf):
+            raise _fail(where, f"{table} {key}", "a number", value)
+    try:
+        return LinearContactModel.from_config(config)
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {table}: {err}") from err
 
 
 def load_scenario(path: str | Path) -> Scenario:

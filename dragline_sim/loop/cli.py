@@ -12,7 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from dragline_sim.errors import DraglineSimError
+from dragline_sim.errors import ConfigError, DraglineSimError
+from dragline_sim.files import OutputNameError, check_output_name
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -53,8 +54,18 @@ def _models() -> None:
 
 def _example_survey(args) -> Path:
     from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
-    from dragline_sim.loop.dataset import Column, MeasuredDataset, write_dataset
+    from dragline_sim.loop.dataset import MIN_ROWS, Column, MeasuredDataset, write_dataset
 
+    if args.rows < MIN_ROWS:
+        raise ConfigError(
+            f"--rows must be {MIN_ROWS} or more (what the loop needs), got {args.rows}"
+        )
+    if args.baseline_error_m <= -30.0:
+        raise ConfigError(
+            f"--baseline-error-m {args.baseline_error_m} would make the 30 m baseline zero or "
+            "negative"
+        )
+    name = _output_name(Path(args.out).resolve().name, "the dataset folder's name")
     errors = RigErrors(
         left_tilt_bias_rad=math.radians(args.tilt_bias_deg),
         right_tilt_bias_rad=math.radians(args.tilt_bias_deg),
@@ -63,7 +74,7 @@ def _example_survey(args) -> Path:
     config = {"baseline_m": 30.0, "fx_px": 1116.0, "cx_px": 319.5}
     table = synthetic_survey(args.rows, errors=errors, seed=args.seed, **config)
     dataset = MeasuredDataset(
-        name=Path(args.out).name,
+        name=name,
         description=(
             f"synthetic stereo survey: {args.rows} objects at surveyed ranges of 40-200 m seen "
             "by a 30 m baseline rig of 640 px, 32 degree cameras (0.3 px, 0.01 degree and "
@@ -85,6 +96,13 @@ def _example_survey(args) -> Path:
     return write_dataset(args.out, dataset)
 
 
+def _output_name(name: str, what: str) -> str:
+    try:
+        return check_output_name(name, what)
+    except OutputNameError as err:
+        raise ConfigError(str(err)) from err
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -104,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         rule = DecisionRule(args.min_improvement, args.min_aicc_drop, args.alpha)
         effects = args.effects.split(",") if args.effects else None
         result = run_loop(model, dataset, rule, effects, log=print)
-        out = Path(args.out) if args.out else Path("docs/reports/loop") / dataset.name
+        name = _output_name(dataset.name, f"{dataset.source}: [dataset] name")
+        out = Path(args.out) if args.out else Path("docs/reports/loop") / name
         figures = write_report(out, result)
         print(
             f"{dataset.name}: {figures['chosen_effect']}; held-out {dataset.metric} "

@@ -32,9 +32,19 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.errors import ConfigError
+from dragline_sim.files import OutputNameError, check_output_name, write_csv_rows, write_text
 
 METRICS = ("rmse", "mean_abs_pct")
 MIN_ROWS = 5
+# [model] settings with a physical bound, whichever model reads them: (requirement, test)
+MODEL_BOUNDS = {
+    "baseline_m": ("a positive length (m)", lambda v: v > 0),
+    "fx_px": ("a positive focal length (px)", lambda v: v > 0),
+    "effective_modulus_pa": ("a positive modulus (E*, Pa)", lambda v: v > 0),
+    "stiffness_ratio": ("positive (k* = k_n/k_s)", lambda v: v > 0),
+    "friction": (">= 0", lambda v: v >= 0),
+    "particle_count": ("an integer >= 1", lambda v: isinstance(v, int) and v >= 1),
+}
 
 
 def rmse(prediction: np.ndarray, observed: np.ndarray) -> float:
@@ -173,9 +183,14 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
     for key in ("name", "description", "data"):
         if not meta.get(key):
             raise ConfigError(f"{toml_path}: [dataset] needs {key!r}")
+    try:
+        check_output_name(meta["name"], "[dataset] name")
+    except OutputNameError as err:
+        raise ConfigError(f"{toml_path}: {err}") from err
     model = dict(spec["model"])
     if "name" not in model:
         raise ConfigError(f"{toml_path}: [model] needs 'name'")
+    _check_model_settings(model, toml_path)
     outcome = spec["outcome"]
     if "column" not in outcome or "unit" not in outcome:
         raise ConfigError(f"{toml_path}: [outcome] needs 'column' and 'unit'")
@@ -206,16 +221,25 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
     return dataset
 
 
+def _check_model_settings(model: dict, toml_path: Path) -> None:
+    """Physically impossible [model] settings (a negative modulus, friction or baseline)."""
+    for key, (requirement, ok) in MODEL_BOUNDS.items():
+        if key not in model:
+            continue
+        value = model[key]
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        if not (number and math.isfinite(value) and ok(value)):
+            raise ConfigError(f"{toml_path}: [model] {key} must be {requirement}, got {value!r}")
+
+
 def write_dataset(folder: str | Path, dataset: MeasuredDataset) -> Path:
-    """Write ``dataset`` as a folder (dataset.toml + data.csv) that :func:`load_dataset` reads."""
+    """Write ``dataset`` as a folder (dataset.toml + data.csv) that :func:`load_dataset` reads;
+    each file appears whole (written beside and renamed), CSV lines end in ``\\n``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     columns = list(dataset.table)
-    with (folder / "data.csv").open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(columns)
-        for row in zip(*(dataset.table[c] for c in columns), strict=True):
-            writer.writerow([repr(float(v)) for v in row])
+    rows = zip(*(dataset.table[c] for c in columns), strict=True)
+    write_csv_rows(folder / "data.csv", [columns, *([repr(float(v)) for v in row] for row in rows)])
 
     def q(text: str) -> str:
         return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -236,6 +260,4 @@ def write_dataset(folder: str | Path, dataset: MeasuredDataset) -> Path:
     lines += ["", "[model]", f"name = {q(dataset.model)}"]
     for key, value in dataset.model_config.items():
         lines.append(f"{key} = {q(value) if isinstance(value, str) else repr(value)}")
-    path = folder / "dataset.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    return write_text(folder / "dataset.toml", "\n".join(lines) + "\n")

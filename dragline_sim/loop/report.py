@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dragline_sim.files import atomic_path, write_text
 from dragline_sim.loop.decide import LoopResult
 from dragline_sim.loop.residuals import describe
 
@@ -63,7 +64,8 @@ def plot_residuals(path: Path, result: LoopResult) -> Path:
                 ax.set_ylabel(f"observed - model ({unit})\n{label}")
     fig.suptitle(f"{result.dataset.name}: residuals before and after")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 
@@ -86,7 +88,8 @@ def plot_candidates(path: Path, result: LoopResult) -> Path:
     ax.legend(fontsize=8)
     plt.setp(ax.get_xticklabels(), rotation=30, ha="right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 
@@ -96,7 +99,7 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     figures = _json_safe(result.figures())
-    (folder / "figures.json").write_text(json.dumps(figures, indent=2) + "\n")
+    write_text(folder / "figures.json", json.dumps(figures, indent=2) + "\n")
     plot_residuals(folder / "residuals.png", result)
     plot_candidates(folder / "candidates.png", result)
     data, metric = result.dataset, result.dataset.metric
@@ -182,5 +185,5 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
             "its physical cause is proven.",
             "",
         ]
-    (folder / "report.md").write_text("\n".join(lines))
+    write_text(folder / "report.md", "\n".join(lines))
     return figures

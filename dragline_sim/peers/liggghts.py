@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dragline_sim.files import write_text
+
 __all__ = [
     "PARTICLE_TYPE",
     "WALL_TYPE",
@@ -258,7 +260,7 @@ def write_data_file(
         lines += ["", "Velocities", ""]
         lines += [f"{i + 1} " + " ".join(_f(c) for c in (*v[i], *w[i])) for i in range(n)]
     out = Path(path)
-    out.write_text("\n".join(lines) + "\n")
+    write_text(out, "\n".join(lines) + "\n")
     return out
 
 
@@ -270,7 +272,7 @@ def write_blade_stl(path: str | os.PathLike[str], blade: FlatBlade) -> Path:
         vertices = "\n".join(f"      vertex {_f(p[0])} {_f(p[1])} {_f(p[2])}" for p in c[list(tri)])
         facets.append(f"  facet normal 1 0 0\n    outer loop\n{vertices}\n    endloop\n  endfacet")
     out = Path(path)
-    out.write_text("solid blade\n" + "\n".join(facets) + "\nendsolid blade\n")
+    write_text(out, "solid blade\n" + "\n".join(facets) + "\nendsolid blade\n")
     return out
 
 
@@ -482,7 +484,7 @@ def run_liggghts(
         command = [mpirun, "--allow-run-as-root", "--oversubscribe", "-np", str(ranks), *command]
     work = Path(workdir)
     work.mkdir(parents=True, exist_ok=True)
-    (work / input_name).write_text(script_text)
+    write_text(work / input_name, script_text)
     log_path = work / LOG_NAME
     log_path.unlink(missing_ok=True)
     start = time.perf_counter()
@@ -505,7 +507,7 @@ def run_liggghts(
             f"output tail:\n{_log_tail(output)}"
         ) from None
     elapsed = time.perf_counter() - start
-    (work / SCREEN_NAME).write_text(output)
+    write_text(work / SCREEN_NAME, output)
     log = log_path.read_text(errors="replace") if log_path.exists() else ""
     if proc.returncode != 0 or re.search(r"^ERROR", output, re.M):
         # The screen output holds the log plus messages that only reach the screen

@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from dragline_sim.files import atomic_path
 from dragline_sim.triaxial.loading import TriaxialCurves
 
 __all__ = ["plot_curves"]
@@ -43,6 +44,7 @@ def plot_curves(curves: Sequence[TriaxialCurves], path: str | Path, title: str =
     if title:
         top.set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path

@@ -40,7 +40,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dragline_sim.errors import DraglineSimError
+from dragline_sim.errors import ConfigError, DraglineSimError
 
 __all__ = [
     "MohrCoulomb",
@@ -216,6 +216,11 @@ def triaxial_properties(
     axial_strain = np.asarray(axial_strain, dtype=float)
     radial_strain = np.asarray(radial_strain, dtype=float)
     axial_stress = np.asarray(axial_stress, dtype=float)
+    _check_inputs(axial_strain, radial_strain, axial_stress, pressure_pa, resilient_fraction)
+    if isinstance(smoothing_window, bool) or not isinstance(smoothing_window, int | np.integer):
+        raise ConfigError(f"smoothing_window must be an integer >= 1, got {smoothing_window!r}")
+    if smoothing_window < 1:
+        raise ConfigError(f"smoothing_window must be an integer >= 1, got {smoothing_window}")
     deviator = axial_stress - pressure_pa
     index, q_f = peak(deviator, smoothing_window)
     records = modulus_records(deviator, index, q_f, modulus_range)
@@ -238,6 +243,25 @@ def triaxial_properties(
         final_deviatoric_stress_pa=float(centred_mean(deviator, smoothing_window)[-1]),
         modulus_record_count=len(records),
     )
+
+
+def _check_inputs(axial_strain, radial_strain, axial_stress, pressure_pa, fraction) -> None:
+    """A test's records are three finite series of one length; p_c > 0; fraction in (0, 1)."""
+    if not (np.ndim(pressure_pa) == 0 and math.isfinite(pressure_pa) and pressure_pa > 0):
+        raise ConfigError(
+            f"pressure_pa (confining pressure p_c) must be positive, got {pressure_pa}"
+        )
+    if not 0.0 < fraction < 1.0:
+        raise ConfigError(f"resilient_fraction must lie in (0, 1), got {fraction}")
+    series = {"axial_strain": axial_strain, "radial_strain": radial_strain,
+              "axial_stress": axial_stress}  # fmt: skip
+    shapes = {name: a.shape for name, a in series.items()}
+    if len(set(shapes.values())) != 1 or axial_strain.ndim != 1:
+        raise ConfigError(f"the records must be 1-D series of one length, got shapes {shapes}")
+    for name, values in series.items():
+        if not np.all(np.isfinite(values)):
+            raise ConfigError(f"{name} holds NaN or inf (first at record "
+                              f"{int(np.argmin(np.isfinite(values)))})")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -264,6 +288,8 @@ def mohr_coulomb(
 ) -> MohrCoulomb:
     """Fit sigma_1f = N sigma_3 + A to (p_c, q_f) pairs (K,), K >= 2 distinct pressures."""
     sigma_3 = np.asarray(pressures_pa, dtype=float)
+    if not np.all(np.isfinite(sigma_3) & (sigma_3 > 0)):
+        raise ConfigError(f"confining pressures must be positive, got {sigma_3.tolist()}")
     sigma_1 = sigma_3 + np.asarray(failure_deviators_pa, dtype=float)
     if len(sigma_3) < 2 or len(np.unique(sigma_3)) < 2:
         raise PropertyError("a Mohr-Coulomb fit needs tests at two or more confining pressures")

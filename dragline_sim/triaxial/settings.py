@@ -201,6 +201,16 @@ class TriaxialSettings:
                 f"particle_count {self.particle_count} is too few for a triaxial specimen; use "
                 "at least 50 (a few hundred for CI, about 1,000 for calibration)"
             )
+        numbers = (
+            "porosity", "post_peak_drop", "resilient_fraction", "servo_integral_gain",
+            "local_damping", "packing_friction", "wall_friction", "smoothing_strain",
+            "rolling_friction", "normal_damping_ratio", "shear_damping_ratio",
+            "rolling_damping_ratio",
+        )  # fmt: skip
+        for name in numbers:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"triaxial setting {name} must be a number, got {value!r}")
         fractions = {
             "porosity": (0.0, 1.0),
             "post_peak_drop": (0.0, 1.0),
@@ -219,9 +229,15 @@ class TriaxialSettings:
         if not 0.0 <= self.local_damping < 1.0:
             raise ConfigError(f"local_damping must lie in [0, 1), got {self.local_damping}")
         for name in ("packing_friction", "wall_friction", "smoothing_strain", "rolling_friction"):
-            if not getattr(self, name) >= 0.0:
+            if not (getattr(self, name) >= 0.0 and math.isfinite(getattr(self, name))):
                 raise ConfigError(
-                    f"triaxial setting {name} must be >= 0, got {getattr(self, name)}"
+                    f"triaxial setting {name} must be >= 0 and finite, got {getattr(self, name)}"
+                )
+        for name in ("normal_damping_ratio", "shear_damping_ratio", "rolling_damping_ratio"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ConfigError(
+                    f"triaxial setting {name} must lie in [0, 1) (a fraction of critical "
+                    f"damping), got {getattr(self, name)}"
                 )
         lo, hi = self.modulus_range if len(self.modulus_range) == 2 else (1.0, 0.0)
         if not 0.0 <= lo < hi <= 1.0:

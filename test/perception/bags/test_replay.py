@@ -153,18 +153,16 @@ def test_damaged_input_keeps_a_valid_output_of_the_pairs_before_the_damage(
     assert same(by_rosbags, full_records[: len(by_rosbags)])
 
 
-def test_damaged_sqlite3_input_gives_an_empty_valid_output(
-    tmp_path: Path, detector: TruthDetector
-) -> None:
-    """SQLite reports a damaged file when it opens it, so nothing before the damage is kept."""
+def test_damaged_sqlite3_input_leaves_no_output(tmp_path: Path, detector: TruthDetector) -> None:
+    """SQLite reports a damaged file when it opens it, so no pair is processed: a failed start
+    removes the output folder it created, and a rerun is not blocked by it."""
     bag = write_sample_bag(tmp_path / "bag", SMALL_RIG, small_cycle(4), storage="sqlite3").path
     db3 = bag / "bag.db3"
     db3.write_bytes(db3.read_bytes()[: db3.stat().st_size // 2])
     with pytest.raises(BagError, match="malformed") as err:
         replay(bag, tmp_path / "out", _pipeline(detector), progress=False)
-    assert err.value.summary.pairs == 0
-    assert read_with_rosbags(tmp_path / "out") == []
-    assert read_with_mcap_ros2(tmp_path / "out" / "out.mcap") == []
+    assert err.value.summary.pairs == 0 and "no output is left" in str(err.value)
+    assert not (tmp_path / "out").exists()
 
 
 def _joint_state(store, tilt: float, stamp: int):
@@ -248,6 +246,13 @@ def test_image_encodings_decode_to_rgb() -> None:
     png.data = png.data[:10]
     with pytest.raises(FrameError, match="does not decode"):
         convert.message_to_rgb(png, "sensor_msgs/msg/CompressedImage")
+    png.data = png.data[:0]
+    with pytest.raises(FrameError, match="has no data") as err:
+        convert.message_to_rgb(png, "sensor_msgs/msg/CompressedImage")
+    assert err.value.code == "undecodable_image"
+    alpha = np.full((5, 7, 1), 9, np.uint8)  # the node's rgba8 and bgra8: the same decoder
+    msg.encoding, msg.step, msg.data = "bgra8", 28, np.dstack([rgb[:, :, ::-1], alpha]).reshape(-1)
+    assert np.array_equal(convert.message_to_rgb(msg, "sensor_msgs/msg/Image"), rgb)
 
 
 def test_unreadable_inputs_and_existing_output_raise(tmp_path: Path, bag: Path, detector) -> None:
@@ -257,7 +262,7 @@ def test_unreadable_inputs_and_existing_output_raise(tmp_path: Path, bag: Path, 
     with pytest.raises(BagError, match="metadata.yaml"):
         replay(tmp_path / "empty", tmp_path / "o2", _pipeline(detector), progress=False)
     (tmp_path / "taken").mkdir()
-    with pytest.raises(BagError, match="exists already"):
+    with pytest.raises(BagError, match="exists already; rerun with --resume"):
         replay(bag, tmp_path / "taken", _pipeline(detector), progress=False)
 
 

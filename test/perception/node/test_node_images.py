@@ -90,6 +90,13 @@ def test_compressed_png_decodes_and_garbage_is_refused():
     assert err.value.reason == "undecodable_image"
 
 
+def test_empty_compressed_image_is_refused():
+    msg = CompressedImage(format="jpeg")
+    with pytest.raises(BadFrame, match="has no data") as err:
+        compressed_to_rgb(msg)
+    assert err.value.reason == "undecodable_image"
+
+
 def _record(camera: str) -> dict:
     box = {"class_id": 3, "label": "Bucket", "score": 0.9}
     box.update(xmin=0.25, ymin=0.25, xmax=0.75, ymax=0.75)
