@@ -9,6 +9,21 @@ import sys
 from dragline_sim.errors import DraglineSimError
 
 
+def _at_least(low: int):
+    """An argparse type: an integer >= ``low`` (argparse then names the option in its error)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {value}")
+        return value
+
+    return parse
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dragline sim",
@@ -21,8 +36,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file (see scenarios/README.md)")
     run.add_argument("--out", default="runs", help="parent folder of run folders (default: runs)")
     run.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint")
-    run.add_argument("--steps", type=int, help="override simulation.steps")
-    run.add_argument("--threads", type=int, help="override simulation.threads")
+    run.add_argument("--steps", type=_at_least(0), help="override simulation.steps")
+    run.add_argument("--threads", type=_at_least(1), help="override simulation.threads")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     check = sub.add_parser("check", help="validate a scenario without running it")
     check.add_argument("scenario")

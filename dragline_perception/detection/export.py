@@ -13,6 +13,7 @@ from pathlib import Path
 import torch
 
 from dragline_perception.detection.model import DragNet
+from dragline_sim.files import atomic_path
 
 __all__ = ["export_onnx", "export_torchscript", "max_output_difference"]
 
@@ -52,7 +53,8 @@ def export_torchscript(model: DragNet, path: str | Path, batch: int = 2) -> Path
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")
         traced = torch.jit.trace(model, _example(model, batch))
-    traced.save(str(path))
+    with atomic_path(path) as tmp:
+        traced.save(str(tmp))
     return path
 
 

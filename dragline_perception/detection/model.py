@@ -25,6 +25,7 @@ from dragline_perception.detection.losses import LossTerms, ssd_loss
 from dragline_perception.detection.matching import Matcher
 from dragline_perception.detection.postprocess import PostprocessSettings, postprocess
 from dragline_perception.errors import ModelFileError
+from dragline_sim.files import atomic_path
 
 __all__ = [
     "DragNet",
@@ -185,9 +186,8 @@ def save_checkpoint(path: str | Path, model: DragNet, extra: dict[str, Any] | No
         "state_dict": model.state_dict(),
         **(extra or {}),
     }
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
 
 
 def read_checkpoint(path: str | Path, map_location: str = "cpu") -> dict[str, Any]:

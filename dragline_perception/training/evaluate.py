@@ -340,7 +340,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             figures["video"] = video
             if args.out:
-                (Path(args.out) / "video.json").write_text(json.dumps(video, indent=2) + "\n")
+                write_text(Path(args.out) / "video.json", json.dumps(video, indent=2) + "\n")
     except (PerceptionError, FileNotFoundError, NotADirectoryError) as err:
         print(f"dragline evaluate: {err}", file=sys.stderr)
         return 1

@@ -69,6 +69,7 @@ from dragline_sim.calibration.models import (
     fit_target,
     train_test_indices,
 )
+from dragline_sim.files import atomic_path, write_json
 
 __all__ = [
     "MODEL_FILE",
@@ -453,11 +454,12 @@ def save_calibration_model(model: CalibrationModel, folder: str | Path) -> Path:
             "xgboost_learns": "ln" if target in model.log_targets else "value",
             "polynomial": {"intercept": poly.intercept, "coefficients": list(poly.coefficients)},
         }
-        regressor.save_model(folder / entry["xgboost_file"])
+        with atomic_path(folder / entry["xgboost_file"]) as tmp:
+            regressor.save_model(tmp)
         targets[target] = entry
     record["targets"] = targets
     path = folder / MODEL_FILE
-    path.write_text(json.dumps(record, indent=2, sort_keys=False) + "\n")
+    write_json(path, record, indent=2, sort_keys=False)
     return path
 
 

@@ -32,10 +32,12 @@ def _parser() -> argparse.ArgumentParser:
                      help="fraction the held-out error must fall by (default 0.2)")  # fmt: skip
     run.add_argument("--min-aicc-drop", type=float, default=4.0, help="AICc drop (default 4)")
     run.add_argument("--alpha", type=float, default=0.05, help="family-wise level (default 0.05)")
+    run.add_argument("--robust", action="store_true",
+                     help="Huber loss (robust to gross outliers; the rows it rejects are listed)")
     sub.add_parser("models", help="list the models and their candidate effects")
     survey = sub.add_parser("example-survey", help="write a synthetic stereo survey dataset")
     survey.add_argument("out", help="dataset folder to write")
-    survey.add_argument("--rows", type=int, default=40)
+    survey.add_argument("--rows", type=int, default=200, help="objects surveyed (default 200)")
     survey.add_argument("--tilt-bias-deg", type=float, default=0.0,
                         help="hidden bias of both tilt sensors (deg)")  # fmt: skip
     survey.add_argument("--baseline-error-m", type=float, default=0.0,
@@ -54,11 +56,17 @@ def _models() -> None:
 
 def _example_survey(args) -> Path:
     from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
-    from dragline_sim.loop.dataset import MIN_ROWS, Column, MeasuredDataset, write_dataset
+    from dragline_sim.loop.dataset import (
+        MIN_ROWS_FOR_EFFECTS,
+        Column,
+        MeasuredDataset,
+        write_dataset,
+    )
 
-    if args.rows < MIN_ROWS:
+    if args.rows < MIN_ROWS_FOR_EFFECTS:
         raise ConfigError(
-            f"--rows must be {MIN_ROWS} or more (what the loop needs), got {args.rows}"
+            f"--rows must be {MIN_ROWS_FOR_EFFECTS} or more (what the loop needs to test an "
+            f"effect), got {args.rows}"
         )
     if args.baseline_error_m <= -30.0:
         raise ConfigError(
@@ -119,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
 
         dataset = load_dataset(args.dataset)
         model = model_for(dataset)
-        rule = DecisionRule(args.min_improvement, args.min_aicc_drop, args.alpha)
+        rule = DecisionRule(args.min_improvement, args.min_aicc_drop, args.alpha,
+                            "huber" if args.robust else "squared")  # fmt: skip
         effects = args.effects.split(",") if args.effects else None
         result = run_loop(model, dataset, rule, effects, log=print)
         name = _output_name(dataset.name, f"{dataset.source}: [dataset] name")

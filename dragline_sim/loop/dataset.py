@@ -19,11 +19,16 @@ On disk a dataset is a folder with ``dataset.toml`` and a CSV table (docs/loop.m
     [model]                        # which model should explain the data, and its settings
     name = "stereo_ranging"
     baseline_m = 20.0
+
+Every table and key is checked: an unknown one (a misspelt ``metrc``, ``[modle]``) is an error
+naming it, the file and the valid ones, as for DEM scenarios; the ``[model]`` keys a known
+model reads are listed in :data:`MODEL_SETTINGS`.
 """
 
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -35,7 +40,30 @@ from dragline_sim.errors import ConfigError
 from dragline_sim.files import OutputNameError, check_output_name, write_csv_rows, write_text
 
 METRICS = ("rmse", "mean_abs_pct")
-MIN_ROWS = 5
+#: The fewest rows a dataset may have: one measured value gives a residual (no more).
+MIN_ROWS = 1
+#: The fewest rows on which the loop tries candidate effects: below this it reports the
+#: baseline's residuals and "too few rows" (5 rows already cannot reach a one-sided
+#: Wilcoxon p below 2^-5 = 0.031; docs/loop.md).
+MIN_ROWS_FOR_EFFECTS = 5
+#: The keys of each table of ``dataset.toml``, and of each ``[conditions]`` entry
+TABLE_KEYS = {
+    "dataset": ("name", "description", "data", "metric", "order"),
+    "outcome": ("column", "unit", "description"),
+    "conditions": None,  # any column name; each entry has COLUMN_KEYS
+    "model": None,  # "name" and the model's own settings (MODEL_SETTINGS)
+}
+COLUMN_KEYS = ("unit", "description")
+#: The [model] settings each known model reads (besides "name"); an unknown model's settings
+#: are not checked here (the model's name is reported when the model is built).
+MODEL_SETTINGS = {
+    "stereo_ranging": ("baseline_m", "fx_px", "cx_px"),
+    "newlands_payload": ("simulation_report",),
+    "triaxial_friction": (
+        "effective_modulus_pa", "friction", "stiffness_ratio", "pressures_pa", "particle_count",
+        "seed", "rolling_grid", "friction_grid", "results",
+    ),
+}  # fmt: skip
 # [model] settings with a physical bound, whichever model reads them: (requirement, test)
 MODEL_BOUNDS = {
     "baseline_m": ("a positive length (m)", lambda v: v > 0),
@@ -176,9 +204,15 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
         raise ConfigError(f"cannot read {toml_path}: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{toml_path}: not valid TOML: {err}") from err
-    for table in ("dataset", "outcome", "conditions", "model"):
+    _check_keys(spec, TABLE_KEYS, "top-level tables", toml_path)
+    for table in TABLE_KEYS:
         if table not in spec:
             raise ConfigError(f"{toml_path}: missing [{table}] table (see docs/loop.md)")
+        if not isinstance(spec[table], dict):
+            raise ConfigError(f"{toml_path}: [{table}] must be a table (see docs/loop.md)")
+    for table, keys in TABLE_KEYS.items():
+        if keys is not None:
+            _check_keys(spec[table], keys, f"keys in [{table}]", toml_path)
     meta = spec["dataset"]
     for key in ("name", "description", "data"):
         if not meta.get(key):
@@ -191,6 +225,9 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
     if "name" not in model:
         raise ConfigError(f"{toml_path}: [model] needs 'name'")
     _check_model_settings(model, toml_path)
+    if str(model["name"]) in MODEL_SETTINGS:
+        valid = ("name", *MODEL_SETTINGS[str(model["name"])])
+        _check_keys(model, valid, f"keys in [model] for model {model['name']!r}", toml_path)
     outcome = spec["outcome"]
     if "column" not in outcome or "unit" not in outcome:
         raise ConfigError(f"{toml_path}: [outcome] needs 'column' and 'unit'")
@@ -200,6 +237,7 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
             raise ConfigError(
                 f'{toml_path}: condition {name!r} needs a unit, e.g. {{ unit = "m" }}'
             )
+        _check_keys(value, COLUMN_KEYS, f"keys in condition {name!r}", toml_path)
         conditions.append(Column(name, str(value["unit"]), str(value.get("description", ""))))
     table = _read_csv(toml_path.parent / meta["data"])
     dataset = MeasuredDataset(
@@ -219,6 +257,20 @@ def load_dataset(path: str | Path) -> MeasuredDataset:
     if len(dataset) < MIN_ROWS:
         raise ConfigError(f"{toml_path}: {len(dataset)} rows; the loop needs at least {MIN_ROWS}")
     return dataset
+
+
+def _check_keys(table: dict, valid, what: str, toml_path: Path) -> None:
+    """A ConfigError naming every unknown key of ``table`` (each with the closest valid key,
+    where one is close), the file and the valid keys."""
+    valid = sorted(valid)
+    unknown = sorted(set(table) - set(valid))
+    if not unknown:
+        return
+    named = []
+    for key in unknown:
+        close = difflib.get_close_matches(key, valid, n=1)
+        named.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    raise ConfigError(f"{toml_path}: unknown {what}: {', '.join(named)}; valid: {valid}")
 
 
 def _check_model_settings(model: dict, toml_path: Path) -> None:

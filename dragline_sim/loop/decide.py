@@ -1,20 +1,32 @@
-"""The loop itself and its decision rule.
+"""The loop itself and its decision rule (docs/loop.md).
 
-1. The baseline: the model with its declared parameters calibrated to all rows; its residuals
-   and their structure; its held-out error (cross-validated, the dataset's metric).
-2. Each candidate effect: fitted the same way, scored by held-out error and AICc.
-3. The decision rule (:class:`DecisionRule`): an effect is *supported* only if, against the
-   baseline, (a) its held-out error is at least ``min_improvement`` lower, (b) its AICc is at
-   least ``min_aicc_drop`` lower (Burnham & Anderson: a difference of 4 or more means
-   considerably less support for the worse model), and (c) its per-row held-out squared
-   errors are lower than the baseline's by a one-sided Wilcoxon signed-rank test at
-   ``alpha`` divided by the number of candidates (Bonferroni, since every candidate tried is
-   a chance of a false discovery). Among supported effects the lowest held-out error wins;
-   with none, the verdict is "none supported".
+1. **Baseline**: the model with its declared parameters calibrated to all rows; its residuals
+   and their structure; its held-out error (cross-validated, the dataset's metric). Rows are
+   weighted by the noise scale the model declares (:meth:`LoopModel.noise_scale`), and scored
+   by least squares or, with ``DecisionRule(loss="huber")``, by Huber's robust loss.
+2. **Forward selection**: at each step every remaining effect is added in turn to the effects
+   chosen so far (all their parameters refitted jointly) and scored by held-out error and
+   AICc. An effect is *supported* only if, against the model of the step before, (a) its
+   held-out error is at least ``min_improvement`` lower, (b) its AICc at least
+   ``min_aicc_drop`` lower (Burnham & Anderson: a difference of 4 or more means considerably
+   less support for the worse model), and (c) its per-row held-out losses are lower by a
+   one-sided Wilcoxon signed-rank test at ``alpha`` divided by the number of candidates tried
+   so far, over all steps (Bonferroni: every candidate tried is a chance of a false
+   discovery). The supported effect with the lowest held-out error is added; the selection
+   stops when none passes.
+3. **Ties**: a runner-up whose per-row held-out losses the winner's do not beat (one-sided
+   Wilcoxon at ``alpha``) is *indistinguishable* from it on these data: the verdict names both
+   and what measurement would separate them, instead of one cause.
+4. **What is left**: the final model's residuals against every condition, the order column and
+   the prediction (bias, trend, curvature; Holm-Bonferroni over the family). Each remaining
+   structure is *unexplained*, reported with the held-out gain of an empirical term in that
+   variable; an effect chosen while structure remains is *partial*, never the cause. Spread
+   (residuals growing with a variable) is reported apart, as noise the model does not declare.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -22,18 +34,30 @@ from scipy import stats
 
 from dragline_sim.errors import ConfigError
 from dragline_sim.loop import residuals as residual_analysis
-from dragline_sim.loop.dataset import MeasuredDataset
-from dragline_sim.loop.fit import Fit, fit, held_out_predictions
-from dragline_sim.loop.model import LoopModel
+from dragline_sim.loop.dataset import MIN_ROWS_FOR_EFFECTS, MeasuredDataset
+from dragline_sim.loop.fit import (
+    SQUARED,
+    Fit,
+    Loss,
+    fit,
+    held_out_predictions,
+    normalised_scale,
+    robust_sigma,
+    standardised,
+)
+from dragline_sim.loop.model import Effect, Effects, LoopModel, Parameter, as_effects
 
 NONE_SUPPORTED = "none supported"
+TOO_FEW_ROWS = "too few rows"
+OUTLIER_SIGMAS = 3.0  # a row whose robust residual exceeds this many sigmas is listed
 
 
 @dataclass(frozen=True)
 class DecisionRule:
-    min_improvement: float = 0.2  # held-out error must fall by 20 % of the baseline's
+    min_improvement: float = 0.2  # held-out error must fall by 20 % of the step before's
     min_aicc_drop: float = 4.0
-    alpha: float = 0.05  # family-wise, over all candidates
+    alpha: float = 0.05  # family-wise, over all candidates tried
+    loss: str = "squared"  # or "huber": robust to gross outliers
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_improvement < 1.0:
@@ -42,35 +66,43 @@ class DecisionRule:
             raise ConfigError(f"alpha must be in (0, 1), got {self.alpha}")
         if not self.min_aicc_drop >= 0.0:
             raise ConfigError(f"min_aicc_drop must be >= 0, got {self.min_aicc_drop}")
+        if self.loss not in ("squared", "huber"):
+            raise ConfigError(f"loss must be 'squared' or 'huber', got {self.loss!r}")
 
     def text(self) -> str:
         return (
-            f"an effect is chosen only if its held-out error is at least "
-            f"{self.min_improvement:.0%} below the baseline's, its AICc at least "
-            f"{self.min_aicc_drop:g} lower, and its per-row held-out squared errors lower by a "
-            f"one-sided Wilcoxon signed-rank test at p < {self.alpha:g} / (number of "
-            "candidates); among those, the lowest held-out error wins"
+            f"effects are added one at a time (forward selection); one is added only if its "
+            f"held-out error is at least {self.min_improvement:.0%} below the step before's, "
+            f"its AICc at least {self.min_aicc_drop:g} lower, and its per-row held-out losses "
+            f"lower by a one-sided Wilcoxon signed-rank test at p < {self.alpha:g} / (number "
+            "of candidates tried so far); among those, the lowest held-out error wins, and a "
+            f"runner-up it does not beat (Wilcoxon p >= {self.alpha:g}) is reported as "
+            "indistinguishable"
         )
 
 
 @dataclass
 class Candidate:
-    name: str
+    name: str  # the effect added at this step
+    effects: Effects  # every effect of the fitted model
     description: str
     fit: Fit
     held_out: np.ndarray
     held_out_error: float
+    losses: np.ndarray  # per-row held-out losses
     p_value: float
     supported: bool
     reasons: list[str] = field(default_factory=list)
 
-    def summary(self, baseline_error: float) -> dict:
+    def summary(self, reference_error: float) -> dict:
+        improvement = 1.0 - self.held_out_error / reference_error if reference_error else 0.0
         return {
             "name": self.name,
+            "effects": list(self.effects),
             "description": self.description,
             "parameters": self.fit.params,
             "held_out_error": self.held_out_error,
-            "improvement": 1.0 - self.held_out_error / baseline_error if baseline_error else 0.0,
+            "improvement": improvement,
             "aicc": self.fit.aicc,
             "wilcoxon_p": self.p_value,
             "supported": self.supported,
@@ -79,25 +111,80 @@ class Candidate:
 
 
 @dataclass
+class Step:
+    """One round of forward selection: the model it started from and the candidates tried."""
+
+    index: int
+    start: Fit
+    start_error: float
+    start_losses: np.ndarray
+    loss: Loss
+    threshold: float  # the Wilcoxon level after the Bonferroni count
+    candidates: list[Candidate]
+    chosen: Candidate | None
+    tied: list[Candidate]
+
+
+@dataclass
 class LoopResult:
     dataset: MeasuredDataset
     model: LoopModel
     rule: DecisionRule
+    scale: np.ndarray  # the normalised noise scale of each row
     baseline: Fit
     baseline_held_out: np.ndarray
     baseline_error: float
-    candidates: list[Candidate]
-    chosen: Candidate | None
+    steps: list[Step]
+    final: Fit
+    final_error: float
     structure_before: dict
     structure_after: dict
+    unexplained: list[dict]
+    noise_structure: list[dict]
+    outliers: list[int]
+    too_few_rows: bool = False
+
+    # --- what was chosen ------------------------------------------------------------------
+
+    @property
+    def chosen_steps(self) -> list[Step]:
+        return [s for s in self.steps if s.chosen is not None]
+
+    @property
+    def chosen_effects(self) -> list[str]:
+        return [s.chosen.name for s in self.chosen_steps]
+
+    @property
+    def chosen(self) -> Candidate | None:
+        """The last candidate added (the final model), or None."""
+        steps = self.chosen_steps
+        return steps[-1].chosen if steps else None
+
+    @property
+    def candidates(self) -> list[Candidate]:
+        """The first step's candidates: each effect alone against the baseline."""
+        return self.steps[0].candidates if self.steps else []
+
+    @property
+    def indistinguishable(self) -> list[list[str]]:
+        return [[s.chosen.name, *(c.name for c in s.tied)] for s in self.chosen_steps if s.tied]
 
     @property
     def chosen_effect(self) -> str:
-        return self.chosen.name if self.chosen else NONE_SUPPORTED
+        """The first effect chosen, "indistinguishable: A, B" when it tied, or "none
+        supported" (or "too few rows")."""
+        if self.too_few_rows:
+            return TOO_FEW_ROWS
+        steps = self.chosen_steps
+        if not steps:
+            return NONE_SUPPORTED
+        if steps[0].tied:
+            return "indistinguishable: " + ", ".join(self.indistinguishable[0])
+        return steps[0].chosen.name
 
     @property
     def error_after(self) -> float:
-        return self.chosen.held_out_error if self.chosen else self.baseline_error
+        return self.final_error
 
     @property
     def residual_before(self) -> np.ndarray:
@@ -105,14 +192,105 @@ class LoopResult:
 
     @property
     def residual_after(self) -> np.ndarray:
-        chosen = self.chosen.fit if self.chosen else self.baseline
-        return self.dataset.observed - chosen.prediction
+        return self.dataset.observed - self.final.prediction
+
+    def effect_status(self) -> dict[str, str]:
+        """Each chosen effect: "cause" if no structure is left, else "partial"."""
+        status = "partial" if self.unexplained else "cause"
+        tied = {name for group in self.indistinguishable for name in group}
+        return {
+            name: ("indistinguishable" if name in tied else status)
+            for name in self.chosen_effects
+        }
+
+    # --- words ------------------------------------------------------------------------------
+
+    def verdict(self) -> str:
+        """One paragraph saying what the loop found, for the report's first lines."""
+        data, metric = self.dataset, self.dataset.metric
+        unit = "%" if metric == "mean_abs_pct" else data.outcome.unit
+        if self.too_few_rows:
+            return (
+                f"Too few rows to test any effect: {len(data)} measured value(s), and an effect "
+                f"needs at least {MIN_ROWS_FOR_EFFECTS} (leave-one-out needs rows to leave "
+                "out, AICc needs more rows than parameters, and the smallest one-sided Wilcoxon "
+                f"p-value of n rows is 2^-n). The model's in-sample {metric} is "
+                f"{data.error(self.baseline.prediction):.4g} {unit}; these data can show that "
+                "residual, not what causes it."
+            )
+        parts = []
+        steps = self.chosen_steps
+        if not steps:
+            parts.append(
+                f"No effect supported: none of the {len(self.candidates)} candidates passed "
+                f"the rule; held-out {metric} stays {self.baseline_error:.4g} {unit}."
+            )
+        else:
+            sequence = []
+            for s in steps:
+                words = f"{s.chosen.name} ({_parameter_text(self.model, s.chosen)})"
+                if s.tied:
+                    words += (
+                        " - indistinguishable on these data from "
+                        + ", ".join(c.name for c in s.tied)
+                        + "; "
+                        + _separation_text(self.model, [s.chosen, *s.tied])
+                    )
+                sequence.append(words)
+            parts.append(
+                "Effects added in order: " + "; then ".join(sequence) + f". Held-out {metric} "
+                f"{self.baseline_error:.4g} -> "
+                + " -> ".join(f"{s.chosen.held_out_error:.4g}" for s in steps)
+                + f" {unit}."
+            )
+        if self.unexplained:
+            found = "; ".join(
+                f"residual {u['statistic']} against {u['variable']} (p = {u['p']:.2g}, "
+                f"Holm {u['p_holm']:.2g}; an empirical term in it would cut the held-out error "
+                f"by {100 * u['empirical_gain']:.0f} %)"
+                for u in self.unexplained
+            )
+            lead = (
+                "The chosen effects are partial, not the cause: " if steps else "Unexplained: "
+            )
+            parts.append(
+                lead + f"structure remains after the final model ({found}). The model's "
+                "library lacks an effect that explains it."
+            )
+        elif steps and not any(s.tied for s in steps):
+            parts.append("No structure is left in the residuals (Holm-adjusted).")
+        if self.noise_structure:
+            parts.append(
+                "The noise does not scale as declared: "
+                + "; ".join(f"spread against {n['variable']} (p = {n['p']:.2g})"
+                            for n in self.noise_structure)  # fmt: skip
+                + "."
+            )
+        parts.append(self.weights_text() + ".")
+        if self.rule.loss == "huber":
+            parts.append(
+                f"Robust (Huber) loss: {len(self.outliers)} row(s) rejected as outliers"
+                + (f" (rows {', '.join(str(i) for i in self.outliers)})" if self.outliers else "")
+                + "."
+            )
+        return " ".join(parts)
+
+    def weights_text(self) -> str:
+        if np.allclose(self.scale, 1.0):
+            return "Rows weighted equally (the model declares no noise scale)"
+        ratio = float(self.scale.max() / self.scale.min())
+        return (
+            f"Rows weighted by the model's noise scale (1/s^2; s spans a factor {ratio:.3g} "
+            "between the least and the most precise row)"
+        )
+
+    # --- figures ----------------------------------------------------------------------------
 
     def figures(self) -> dict:
-        effect_parameters = {}
-        if self.chosen:
-            names = {p.name for p in self.model.effect(self.chosen.name).parameters}
-            effect_parameters = {k: v for k, v in self.chosen.fit.params.items() if k in names}
+        chosen_names = {
+            p.name for e in self.chosen_effects for p in self.model.effect(e).parameters
+        }
+        effect_parameters = {k: v for k, v in self.final.params.items() if k in chosen_names}
         return {
             "dataset": self.dataset.name,
             "model": self.model.name,
@@ -127,31 +305,212 @@ class LoopResult:
                 p.name: self.baseline.params[p.name] for p in self.model.declared
             },
             "baseline_aicc": self.baseline.aicc,
+            "verdict": self.verdict(),
             "chosen_effect": self.chosen_effect,
+            "chosen_effects": self.chosen_effects,
+            "effect_status": self.effect_status(),
             "effect_parameters": effect_parameters,
+            "steps": [self._step_figures(s) for s in self.steps],
+            "indistinguishable": self.indistinguishable,
+            "unexplained_structure": self.unexplained,
+            "noise_structure": self.noise_structure,
+            "weights": {
+                "kind": "equal" if np.allclose(self.scale, 1.0) else "model noise scale",
+                "text": self.weights_text(),
+                "scale_min": float(self.scale.min()),
+                "scale_max": float(self.scale.max()),
+                "loss": self.rule.loss,
+                "robust_sigma": self.steps[-1].loss.sigma
+                if self.steps and self.rule.loss == "huber"
+                else None,
+            },
+            "outliers": self.outliers,
             "error_before": self.baseline_error,
             "error_after": self.error_after,
             "error_before_in_sample": self.dataset.error(self.baseline.prediction),
-            "error_after_in_sample": self.dataset.error(
-                (self.chosen.fit if self.chosen else self.baseline).prediction
-            ),
+            "error_after_in_sample": self.dataset.error(self.final.prediction),
             "candidates": [c.summary(self.baseline_error) for c in self.candidates],
             "model_figures": self.model.extra_figures(
-                self.baseline.params,
-                (self.chosen.fit if self.chosen else self.baseline).params,
-                self.chosen.name if self.chosen else None,
+                self.baseline.params, self.final.params, tuple(self.chosen_effects)
             ),
             "residual_structure_before": self.structure_before,
             "residual_structure_after": self.structure_after,
         }
 
+    def _step_figures(self, step: Step) -> dict:
+        return {
+            "step": step.index,
+            "start_effects": list(step.start.effects),
+            "start_error": step.start_error,
+            "wilcoxon_threshold": step.threshold,
+            "effect": step.chosen.name if step.chosen else None,
+            "parameters": step.chosen.fit.params if step.chosen else {},
+            "held_out_error": step.chosen.held_out_error if step.chosen else step.start_error,
+            "tied_with": [c.name for c in step.tied],
+            "candidates": [c.summary(step.start_error) for c in step.candidates],
+        }
 
-def _wilcoxon_p(baseline_sq: np.ndarray, candidate_sq: np.ndarray) -> float:
-    diff = baseline_sq - candidate_sq  # > 0 where the candidate is better
+
+def _parameter_text(model: LoopModel, candidate: Candidate) -> str:
+    own = {p.name: p for p in model.effect(candidate.name).parameters}
+    return ", ".join(
+        f"{name} = {candidate.fit.params[name]:.4g}{'' if p.unit == '-' else ' ' + p.unit}"
+        for name, p in own.items()
+    )
+
+
+def _separation_text(model: LoopModel, candidates: list[Candidate]) -> str:
+    observables = [
+        f"{c.name} changes {model.effect(c.name).observable}"
+        for c in candidates
+        if model.effect(c.name).observable
+    ]
+    if not observables:
+        return (
+            "the outcome alone cannot separate them; a measurement each predicts differently "
+            "would"
+        )
+    return "a measurement would separate them: " + "; ".join(observables)
+
+
+# --- scoring --------------------------------------------------------------------------------
+
+
+def _wilcoxon_p(reference: np.ndarray, candidate: np.ndarray) -> float:
+    """One-sided: the candidate's per-row losses are lower than the reference's."""
+    diff = reference - candidate  # > 0 where the candidate is better
     diff = diff[np.isfinite(diff) & (diff != 0)]
     if len(diff) < 3:
         return 1.0
     return float(stats.wilcoxon(diff, alternative="greater").pvalue)
+
+
+@dataclass(frozen=True)
+class _Scorer:
+    """Held-out predictions turned into per-row losses and the dataset's metric."""
+
+    data: MeasuredDataset
+    scale: np.ndarray
+    loss: Loss
+
+    def losses(self, prediction: np.ndarray) -> np.ndarray:
+        return self.loss.per_row(standardised(prediction, self.data.observed, self.scale))
+
+    def error(self, prediction: np.ndarray) -> float:
+        """The metric on the standardised residuals under the loss (the plain metric when
+        rows are weighted alike and the loss is squared)."""
+        if np.allclose(self.scale, 1.0) and self.loss.kind == "squared":
+            return self.data.error(prediction)
+        q = self.losses(prediction)
+        if self.data.metric == "rmse":
+            return float(np.sqrt(np.mean(q)))
+        return float(100.0 * np.mean(np.sqrt(q)) / np.mean(np.abs(self.data.observed)))
+
+    def evaluate(self, model: LoopModel, effects: Effects):
+        """(in-sample fit, held-out predictions, held-out error, per-row held-out losses)"""
+        fitted = fit(model, self.data, effects, scale=self.scale, loss=self.loss)
+        held = held_out_predictions(model, self.data, effects, scale=self.scale, loss=self.loss,
+                                    start=fitted.params)  # fmt: skip
+        return fitted, held, self.error(held), self.losses(held)
+
+
+def _step_loss(model, data, scale, effects, rule) -> Loss:
+    """The loss a step scores with: squared, or Huber at the robust scale of the residuals of
+    the step's starting model (fitted robustly, the scale re-estimated once)."""
+    if rule.loss == "squared":
+        return SQUARED
+    start = fit(model, data, effects, scale=scale)
+    sigma = robust_sigma(standardised(start.prediction, data.observed, scale))
+    first = fit(model, data, effects, scale=scale, loss=Loss("huber", sigma))
+    return Loss("huber", robust_sigma(standardised(first.prediction, data.observed, scale)))
+
+
+# --- empirical terms for unexplained structure ----------------------------------------------
+
+
+class _EmpiricalTerm(LoopModel):
+    """The final model plus a polynomial in one variable (degree 0: an offset; 1: a line; 2:
+    a parabola): what closing a residual structure without a physical effect would gain."""
+
+    def __init__(self, inner: LoopModel, variable: str, degree: int, values: np.ndarray,
+                 residual_span: float, predicted: bool) -> None:  # fmt: skip
+        self.inner = inner
+        self.name = inner.name
+        self.description = inner.description
+        self.declared = inner.declared
+        self.variable, self.degree, self.predicted = variable, degree, predicted
+        self.centre = float(np.mean(values))
+        self.width = float(np.ptp(values)) or 1.0
+        bound = 10.0 * max(residual_span, 1e-12)
+        term = Effect(
+            "empirical",
+            f"an empirical polynomial of degree {degree} in {variable}",
+            tuple(Parameter(f"empirical_c{k}", 0.0, -bound, bound) for k in range(degree + 1)),
+        )
+        self.effects = (*inner.effects, term)
+
+    def combinable(self, effects):
+        return self.inner.combinable(tuple(e for e in effects if e != "empirical"))
+
+    def predict(self, conditions, params, effects):
+        own = tuple(e for e in effects if e != "empirical")
+        base = np.asarray(self.inner.predict(conditions, params, own), float)
+        if "empirical" not in effects:
+            return base
+        x = base if self.predicted else np.asarray(conditions[self.variable], float)
+        t = (x - self.centre) / self.width
+        return base + sum(params[f"empirical_c{k}"] * t**k for k in range(self.degree + 1))
+
+
+def _empirical_gain(model, data, scorer, final, final_error, variable, statistic, values,
+                    predicted) -> float:  # fmt: skip
+    """1 - (held-out error with an empirical term in ``variable``) / (without it)."""
+    from dataclasses import replace
+
+    from dragline_sim.loop.dataset import Column
+
+    degree = {"bias": 0, "trend": 1, "curvature": 2}[statistic]
+    span = float(np.ptp(data.observed - final.prediction)) or 1.0
+    wrapped = _EmpiricalTerm(model, variable, degree, values, span, predicted)
+    if not predicted and variable not in data.condition_values():  # the order column
+        column = Column(variable, data.unit_of(variable))
+        data = replace(data, conditions=(*data.conditions, column))
+    _, _, error, _ = _Scorer(data, scorer.scale, scorer.loss).evaluate(
+        wrapped, (*final.effects, "empirical")
+    )
+    return 1.0 - error / final_error if final_error > 0 else 0.0
+
+
+def _remaining_structure(model, data, scorer, final, final_error, rule, variables, predicted_name):
+    """(unexplained, noise) structure of the final model's standardised residuals."""
+    z = (data.observed - final.prediction) / scorer.scale
+    summary = residual_analysis.structure(z, variables, rule.alpha)
+    unexplained, noise = [], []
+    if summary["bias_p_holm"] < rule.alpha:
+        unexplained.append({"variable": "all rows", "statistic": "bias", "p": summary["bias_p"],
+                            "p_holm": summary["bias_p_holm"], "_values": None})  # fmt: skip
+    for name, entry in summary["variables"].items():
+        for flag in entry["flags"]:
+            item = {"variable": name, "statistic": flag, "p": entry[f"{flag}_p"],
+                    "p_holm": entry[f"{flag}_p_holm"], "_values": variables[name]}  # fmt: skip
+            (noise if flag == "spread" else unexplained).append(item)
+    for item in unexplained:
+        values = item.pop("_values")
+        if item["statistic"] == "bias":  # an offset: degree 0, whatever the variable
+            variable, values, predicted = predicted_name, final.prediction, True
+        else:
+            variable, predicted = item["variable"], item["variable"] == predicted_name
+        item["empirical_gain"] = _empirical_gain(
+            model, data, scorer, final, final_error, variable, item["statistic"], values,
+            predicted,
+        )
+    for item in noise:
+        item.pop("_values")
+        item["empirical_gain"] = None
+    return summary, unexplained, noise
+
+
+# --- the loop -------------------------------------------------------------------------------
 
 
 def run_loop(
@@ -163,55 +522,112 @@ def run_loop(
 ) -> LoopResult:
     """The whole loop on ``data`` (see the module docstring)."""
     say = log or (lambda message: None)
-    variables = data.variables()
-    baseline = fit(model, data, None)
-    baseline_held_out = held_out_predictions(model, data, None)
-    baseline_error = data.error(baseline_held_out)
-    say(f"baseline: held-out {data.metric} {baseline_error:.4g}, AICc {baseline.aicc:.2f}")
-    observed = data.observed
-    baseline_sq = (baseline_held_out - observed) ** 2
-    names = effects if effects is not None else [e.name for e in model.effects]
-    threshold = rule.alpha / max(len(names), 1)
-    candidates = []
+    names = list(effects) if effects is not None else [e.name for e in model.effects]
     for name in names:
-        effect = model.effect(name)
-        fitted = fit(model, data, name)
-        held_out = held_out_predictions(model, data, name)
-        error = data.error(held_out)
-        p = _wilcoxon_p(baseline_sq, (held_out - observed) ** 2)
-        reasons = []
-        if not error <= (1.0 - rule.min_improvement) * baseline_error:
-            reasons.append(
-                f"held-out error {error:.4g} not {rule.min_improvement:.0%} below "
-                f"{baseline_error:.4g}"
+        model.effect(name)  # an unknown name is an error naming the model's effects
+    observed = data.observed
+    scale = normalised_scale(model.noise_scale(data.condition_values(), observed), len(data))
+    variables = data.variables()
+    predicted_name = f"predicted_{data.outcome.name}"
+
+    def with_prediction(prediction):
+        out = dict(variables)
+        if np.ptp(observed) > 0:  # else residual = constant - prediction: a slope of -1
+            out[predicted_name] = prediction
+        return out
+
+    if len(data) < MIN_ROWS_FOR_EFFECTS:
+        baseline = fit(model, data, (), scale=scale)
+        held = held_out_predictions(model, data, (), scale=scale)
+        error = data.error(held) if np.all(np.isfinite(held)) else math.nan
+        structure = residual_analysis.structure(observed - baseline.prediction, variables,
+                                                rule.alpha)  # fmt: skip
+        say(f"{len(data)} row(s): too few to test any effect")
+        return LoopResult(data, model, rule, scale, baseline, held, error, [], baseline, error,
+                          structure, structure, [], [], [], too_few_rows=True)  # fmt: skip
+
+    current: Effects = ()
+    loss = _step_loss(model, data, scale, current, rule)
+    scorer = _Scorer(data, scale, loss)
+    start, start_held, start_error, start_losses = scorer.evaluate(model, current)
+    baseline, baseline_held, baseline_error = start, start_held, start_error
+    say(f"baseline: held-out {data.metric} {baseline_error:.4g}, AICc {baseline.aicc:.2f}")
+    steps: list[Step] = []
+    tried = 0
+    remaining = list(names)
+    while remaining:
+        combos = [(name, (*current, name)) for name in remaining]
+        combos = [(name, combo) for name, combo in combos if model.combinable(combo)]
+        if not combos:
+            break
+        tried += len(combos)
+        threshold = rule.alpha / tried
+        candidates = []
+        for name, combo in combos:
+            fitted, held, error, losses = scorer.evaluate(model, combo)
+            p = _wilcoxon_p(start_losses, losses)
+            reasons = []
+            if not error <= (1.0 - rule.min_improvement) * start_error:
+                reasons.append(
+                    f"held-out error {error:.4g} not {rule.min_improvement:.0%} below "
+                    f"{start_error:.4g}"
+                )
+            if not fitted.aicc <= start.aicc - rule.min_aicc_drop:
+                reasons.append(
+                    f"AICc {fitted.aicc:.2f} not {rule.min_aicc_drop:g} below {start.aicc:.2f}"
+                )
+            if not p < threshold:
+                reasons.append(f"Wilcoxon p = {p:.3g} not below {threshold:.3g}")
+            candidates.append(Candidate(name, combo, model.effect(name).description, fitted,
+                                        held, error, losses, p, not reasons, reasons))  # fmt: skip
+            say(
+                f"step {len(steps) + 1}: {' + '.join(combo)}: held-out {error:.4g}, AICc "
+                f"{fitted.aicc:.2f}, p = {p:.3g} -> "
+                f"{'supported' if not reasons else 'not supported'}"
             )
-        if not fitted.aicc <= baseline.aicc - rule.min_aicc_drop:
-            reasons.append(
-                f"AICc {fitted.aicc:.2f} not {rule.min_aicc_drop:g} below {baseline.aicc:.2f}"
-            )
-        if not p < threshold:
-            reasons.append(f"Wilcoxon p = {p:.3g} not below {threshold:.3g}")
-        candidate = Candidate(
-            name, effect.description, fitted, held_out, error, p, not reasons, reasons
-        )
-        candidates.append(candidate)
-        say(
-            f"{name}: held-out {error:.4g}, AICc {fitted.aicc:.2f}, p = {p:.3g}"
-            f" -> {'supported' if not reasons else 'not supported'}"
-        )
-    supported = [c for c in candidates if c.supported]
-    chosen = min(supported, key=lambda c: c.held_out_error) if supported else None
-    # residuals against the model's own output too, unless the observations are one value
-    # (then residual = constant - prediction, a slope of -1 by construction)
-    predicted = f"predicted_{data.outcome.name}"
-    after_fit = chosen.fit if chosen else baseline
-    before_vars, after_vars = dict(variables), dict(variables)
-    if np.ptp(observed) > 0:
-        before_vars[predicted] = baseline.prediction
-        after_vars[predicted] = after_fit.prediction
-    structure_before = residual_analysis.structure(observed - baseline.prediction, before_vars)
-    structure_after = residual_analysis.structure(observed - after_fit.prediction, after_vars)
-    return LoopResult(
-        data, model, rule, baseline, baseline_held_out, baseline_error, candidates, chosen,
-        structure_before, structure_after,
-    )  # fmt: skip
+        supported = [c for c in candidates if c.supported]
+        chosen = min(supported, key=lambda c: c.held_out_error) if supported else None
+        tied = []
+        if chosen is not None:
+            tied = [
+                c for c in candidates
+                if c is not chosen and c.held_out_error < start_error
+                and _wilcoxon_p(c.losses, chosen.losses) >= rule.alpha
+            ]  # fmt: skip
+        steps.append(Step(len(steps) + 1, start, start_error, start_losses, loss, threshold,
+                          candidates, chosen, tied))  # fmt: skip
+        if chosen is None:
+            break
+        current = chosen.effects
+        remaining.remove(chosen.name)
+        loss = _step_loss(model, data, scale, current, rule)
+        scorer = _Scorer(data, scale, loss)
+        start, start_held, start_error, start_losses = scorer.evaluate(model, current)
+    final, final_error = start, start_error
+    structure_before = residual_analysis.structure(
+        (observed - baseline.prediction) / scale, with_prediction(baseline.prediction), rule.alpha
+    )
+    structure_after, unexplained, noise = _remaining_structure(
+        model, data, scorer, final, final_error, rule, with_prediction(final.prediction),
+        predicted_name,
+    )
+    outliers: list[int] = []
+    if rule.loss == "huber":
+        z = standardised(final.prediction, observed, scale)
+        outliers = [int(i) for i in np.flatnonzero(np.abs(z) > OUTLIER_SIGMAS * robust_sigma(z))]
+    return LoopResult(data, model, rule, scale, baseline, baseline_held, baseline_error, steps,
+                      final, final_error, structure_before, structure_after, unexplained, noise,
+                      outliers)  # fmt: skip
+
+
+__all__ = [
+    "MIN_ROWS_FOR_EFFECTS",
+    "NONE_SUPPORTED",
+    "TOO_FEW_ROWS",
+    "Candidate",
+    "DecisionRule",
+    "LoopResult",
+    "Step",
+    "as_effects",
+    "run_loop",
+]

@@ -45,14 +45,14 @@ def plot_residuals(path: Path, result: LoopResult) -> Path:
     unit = result.dataset.outcome.unit
     rows = (
         ("before (baseline)", result.residual_before),
-        (f"after ({result.chosen_effect})", result.residual_after),
+        (f"after ({' + '.join(result.chosen_effects) or 'none'})", result.residual_after),
     )
     for row, (label, residual) in enumerate(rows):
         for col, name in enumerate(names):
             ax = axes[row, col]
             x = variables[name]
             if name == predicted and row == 1:
-                x = (result.chosen.fit if result.chosen else result.baseline).prediction
+                x = result.final.prediction
             ax.axhline(0.0, color="0.6", lw=0.8)
             ax.plot(x, residual, "o", ms=4)
             if len(x) > 2 and np.ptp(x) > 0:
@@ -94,6 +94,37 @@ def plot_candidates(path: Path, result: LoopResult) -> Path:
     return path
 
 
+def _candidate_table(result: LoopResult, step) -> list[str]:
+    metric = result.dataset.metric
+    start = " + ".join(step.start.effects) or "baseline"
+    lines = [
+        f"### Step {step.index}: added to {start}",
+        "",
+        f"| effect added | parameters | held-out {metric} | change | AICc | Wilcoxon p "
+        f"(< {step.threshold:.2g}) | supported |",
+        "|---|---|---|---|---|---|---|",
+        f"| ({start}) | | {step.start_error:.4g} | | {step.start.aicc:.2f} | | |",
+    ]
+    for c in step.candidates:
+        own = {p.name for p in result.model.effect(c.name).parameters}
+        params = ", ".join(f"{k} = {v:.4g}" for k, v in c.fit.params.items() if k in own)
+        aicc = "inf" if not math.isfinite(c.fit.aicc) else f"{c.fit.aicc:.2f}"
+        change = -100.0 * (1.0 - c.held_out_error / step.start_error) if step.start_error else 0.0
+        mark = "yes" if c.supported else "no"
+        if step.chosen is c:
+            mark = "**chosen**"
+        elif c in step.tied:
+            mark += " (tied)"
+        lines.append(
+            f"| {c.name} | {params} | {c.held_out_error:.4g} | {change:+.0f} % | {aicc} | "
+            f"{c.p_value:.2g} | {mark} |"
+        )
+    reasons = [f"- {c.name}: {'; '.join(c.reasons)}" for c in step.candidates if not c.supported]
+    if reasons:
+        lines += ["", "Not supported:", "", *reasons]
+    return [*lines, ""]
+
+
 def write_report(folder: str | Path, result: LoopResult) -> dict:
     """Write report.md, figures.json, residuals.png and candidates.png into ``folder``."""
     folder = Path(folder)
@@ -101,20 +132,31 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
     figures = _json_safe(result.figures())
     write_text(folder / "figures.json", json.dumps(figures, indent=2) + "\n")
     plot_residuals(folder / "residuals.png", result)
-    plot_candidates(folder / "candidates.png", result)
+    if result.candidates:
+        plot_candidates(folder / "candidates.png", result)
     data, metric = result.dataset, result.dataset.metric
     unit = figures["metric_unit"]
+
+    def number(value) -> str:
+        return "n/a" if value is None else f"{value:.4g}"
+
     lines = [
         f"# Loop report: {data.name}",
+        "",
+        f"**Verdict: {figures['chosen_effect']}.** {figures['verdict']}",
         "",
         f"**Data** ({len(data)} rows; outcome `{data.outcome.name}` in {data.outcome.unit}): "
         f"{data.description}",
         "",
         f"**Model** `{result.model.name}`: {result.model.description}.",
         "",
-        f"**Verdict: {result.chosen_effect}.** Held-out {metric} {figures['error_before']:.4g} "
-        f"{unit} before, {figures['error_after']:.4g} {unit} after "
-        f"({figures['validation']} cross-validation).",
+        f"Held-out {metric} {number(figures['error_before'])} {unit} before, "
+        f"{number(figures['error_after'])} {unit} after ({figures['validation']} "
+        "cross-validation"
+        + ("; rows weighted by the model's noise scale" if figures["weights"]["kind"] != "equal"
+           else "")  # fmt: skip
+        + ("; Huber loss" if result.rule.loss == "huber" else "")
+        + ").",
         "",
         f"Decision rule: {result.rule.text()}.",
         "",
@@ -125,8 +167,8 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
             f"Thesis metric of Table 3.6 (the {extra['simulated_runs']} simulated payloads "
             f"against the field fit): {extra['thesis_weighted_error_pct_before']:.2f} % as run, "
             + (
-                f"{extra['thesis_weighted_error_pct_after']:.2f} % with the chosen effect "
-                if result.chosen
+                f"{extra['thesis_weighted_error_pct_after']:.2f} % with the chosen effects "
+                if result.chosen_effects
                 else "no effect chosen "
             )
             + f"(thesis PFC model {extra['thesis_weighted_error_pct_of_pfc']:.2f} %).",
@@ -137,40 +179,37 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
         lines += [f"Declared parameters, calibrated first: {declared}.", ""]
     lines += ["## Residuals of the baseline", ""]
     lines += [f"- {line}" for line in describe(result.structure_before)]
-    lines += [
-        "",
-        "## Candidate effects",
-        "",
-        f"| effect | parameters | held-out {metric} | change | AICc | Wilcoxon p | supported |",
-        "|---|---|---|---|---|---|---|",
-        f"| baseline | | {result.baseline_error:.4g} | | {result.baseline.aicc:.2f} | | |",
-    ]
-    for c in figures["candidates"]:
-        own = {p.name for p in result.model.effect(c["name"]).parameters}
-        params = ", ".join(f"{k} = {v:.4g}" for k, v in c["parameters"].items() if k in own)
-        aicc = "inf" if c["aicc"] is None else f"{c['aicc']:.2f}"
-        lines.append(
-            f"| {c['name']} | {params} | {c['held_out_error']:.4g} | "
-            f"{-100 * c['improvement']:+.0f} % | {aicc} | {c['wilcoxon_p']:.2g} | "
-            f"{'yes' if c['supported'] else 'no'} |"
-        )
-    lines += ["", "Why the others were not chosen:", ""]
-    for c in figures["candidates"]:
-        if not c["supported"]:
-            lines.append(f"- {c['name']}: {'; '.join(c['not_supported_because'])}")
-    lines += ["", "## Residuals after", ""]
+    lines += ["", "## Forward selection", ""]
+    if not result.steps:
+        lines += ["No effect was tried (too few rows).", ""]
+    for step in result.steps:
+        lines += _candidate_table(result, step)
+    lines += ["## Residuals after the final model", ""]
     lines += [f"- {line}" for line in describe(result.structure_after)]
-    lines += ["", "![residuals](residuals.png)", "", "![candidates](candidates.png)", ""]
+    if figures["unexplained_structure"]:
+        lines += ["", "Unexplained (no effect of the library removes it):", ""]
+        for u in figures["unexplained_structure"]:
+            lines.append(
+                f"- unexplained: residual {u['statistic']} against {u['variable']} "
+                f"(p = {u['p']:.3g}, Holm-adjusted {u['p_holm']:.3g}); an empirical term in "
+                f"it changes the held-out error by {-100 * u['empirical_gain']:+.0f} %"
+            )
+    if figures["outliers"]:
+        lines += ["", f"Rows rejected by the robust fit (0-based): {figures['outliers']}."]
+    lines += ["", "![residuals](residuals.png)", ""]
+    if result.candidates:
+        lines += ["![candidates](candidates.png)", ""]
     candidates = max(len(result.candidates), 1)
-    if 0.5 ** len(data) >= result.rule.alpha / candidates:
+    if result.too_few_rows or 0.5 ** len(data) >= result.rule.alpha / candidates:
         lines += [
             "## Too few rows for the rule",
             "",
-            f"With {len(data)} rows the smallest one-sided Wilcoxon p-value is "
+            f"With {len(data)} row(s) the smallest one-sided Wilcoxon p-value is "
             f"2^-{len(data)} = {0.5 ** len(data):.3g}, not below {result.rule.alpha:g} / "
             f"{candidates} candidates: the rule cannot support any effect on these data, "
-            "whatever the errors. The candidates' figures above still show which effects "
-            "would close the gap.",
+            "whatever the errors."
+            + ("" if result.too_few_rows else " The candidates' figures above still show which "
+               "effects would close the gap."),  # fmt: skip
             "",
         ]
     if len(data) < SMALL_DATASET_ROWS:

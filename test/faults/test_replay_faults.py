@@ -230,3 +230,17 @@ def test_random_bytes_input_leaves_no_output_and_a_good_rerun_works(
     assert status == 1 and (mine / "notes.txt").read_text() == "keep me"
     status, _, _ = _replay(capsys, str(bag), "--out", str(out))
     assert status == 0 and _same(_pairs_in(out), full)
+
+
+def test_sigkill_leaves_nothing_a_resume_would_trust_wrongly(
+    tmp_path: Path, bag: Path, full: list[dict], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGKILL cannot be caught: the output is what the writer had flushed (often an empty
+    MCAP, its chunks still in memory). A resume keeps only complete pairs that match the input,
+    so it ends with the uninterrupted replay's pairs, never with a gap or a repeat."""
+    out = tmp_path / "out"
+    status, _ = _interrupt(bag, out, signal.SIGKILL)
+    assert status == -signal.SIGKILL
+    status, _, err = _replay(capsys, str(bag), "--out", str(out), "--resume")
+    assert status == 0, err
+    assert _same(_pairs_in(out), full)

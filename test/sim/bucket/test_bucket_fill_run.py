@@ -121,3 +121,22 @@ def test_stopped_run_resumes_to_the_same_end(finished, tmp_path, monkeypatch) ->
     assert resumed["payload_t"] == summary["payload_t"]
     # a finished run is returned as it is
     assert json.loads((tmp_path / "reduced" / "summary.json").read_text()) == resumed
+
+
+def test_a_torn_summary_is_made_again_from_the_final_checkpoint(finished, tmp_path) -> None:
+    """The reported fault: a torn summary.json gave a JSONDecodeError traceback. The run is
+    finished (its checkpoint is at the end), so the summary is computed again, equal to the
+    first one but for the wall time."""
+    summary, _, folder = finished
+    copy = tmp_path / "reduced"
+    shutil.copytree(folder, copy)
+    text = (copy / "summary.json").read_text()
+    (copy / "summary.json").write_text(text[: len(text) // 2])  # torn by something outside
+    messages: list[str] = []
+    again = run_bucket_fill(load_scenario(SCENARIO), tmp_path, progress=False, log=messages.append)
+    assert any("summary.json is damaged" in m for m in messages), messages
+    volatile = {"wall_time_s", "resumed", "folder"}
+    assert {k: v for k, v in again.items() if k not in volatile} == {
+        k: v for k, v in summary.items() if k not in volatile
+    }
+    assert json.loads((copy / "summary.json").read_text()) == again

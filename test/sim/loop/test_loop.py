@@ -48,7 +48,12 @@ def test_hidden_tilt_bias_is_named_sized_and_removed(seed: int) -> None:
     data = _survey(RigErrors(left_tilt_bias_rad=truth, right_tilt_bias_rad=truth), seed)
     result = run_loop(StereoRangingModel(RIG), data)
     figures = result.figures()
-    assert figures["chosen_effect"] == "tilt_bias"
+    assert figures["chosen_effects"][0] == "tilt_bias"
+    # ranges alone barely tell a tilt bias of both sensors from one camera's principal point
+    # (both change the parallax); on 40 rows with +-14 degrees of bearing the verdict may say so
+    assert figures["chosen_effect"] == "tilt_bias" or figures["chosen_effect"].startswith(
+        "indistinguishable: tilt_bias, "
+    )
     assert figures["effect_parameters"]["tilt_bias_rad"] == pytest.approx(truth, rel=0.25)
     assert figures["error_after"] <= 0.5 * figures["error_before"]
     # the baseline's residuals showed it: a trend against the model's own range
@@ -169,7 +174,7 @@ def test_newlands_field_data_run_from_one_command(tmp_path) -> None:
 
 
 def _stand_in_triaxial(effective_modulus_pa, friction, stiffness_ratio, rolling_friction,
-                       pressures_pa, particle_count, seed=0):  # fmt: skip
+                       pressures_pa, particle_count, seed=0, **provenance):  # fmt: skip
     """A closed-form stand-in for the DEM grid point (the real one takes minutes): mu_f rises
     with mu_r towards 0.9 and hardly with mu, as bench/triaxial_rolling.py measured."""
     base = 0.46 + 0.02 * math.log(friction / 0.87 + 1.0)
@@ -178,9 +183,9 @@ def _stand_in_triaxial(effective_modulus_pa, friction, stiffness_ratio, rolling_
 
 
 def _triaxial_dataset(tmp_path, monkeypatch, observed):
-    from dragline_sim.loop import models
+    from dragline_sim.loop import models, triaxial_model
 
-    monkeypatch.setattr(models, "triaxial_grid_point", _stand_in_triaxial)
+    monkeypatch.setattr(triaxial_model, "triaxial_grid_point", _stand_in_triaxial)
     pressures = [1e6, 1.5e6, 2e6, 2.5e6, 3e6, 3.5e6]
     config = {
         "effective_modulus_pa": 2.8e10, "friction": 0.87, "pressures_pa": pressures,
