@@ -112,7 +112,9 @@ class Candidate:
 
 @dataclass
 class Step:
-    """One round of forward selection: the model it started from and the candidates tried."""
+    """One round of forward selection: the model it started from, the candidates tried, the
+    one added, and the swaps that then improved the model (an earlier effect replaced by one
+    not chosen: greedy selection can pick a mimic first)."""
 
     index: int
     start: Fit
@@ -122,7 +124,13 @@ class Step:
     threshold: float  # the Wilcoxon level after the Bonferroni count
     candidates: list[Candidate]
     chosen: Candidate | None
-    tied: list[Candidate]
+    swaps: list[tuple[str, str, Candidate]] = field(default_factory=list)  # (out, in, model)
+    reported_error: float = math.nan  # the result's held-out error on the first step's loss
+
+    @property
+    def result(self) -> Candidate | None:
+        """The model at the end of the step (after its swaps)."""
+        return self.swaps[-1][2] if self.swaps else self.chosen
 
 
 @dataclass
@@ -143,6 +151,7 @@ class LoopResult:
     noise_structure: list[dict]
     outliers: list[int]
     too_few_rows: bool = False
+    ties: dict[str, list[Candidate]] = field(default_factory=dict)  # final effect -> mimics
 
     # --- what was chosen ------------------------------------------------------------------
 
@@ -152,13 +161,15 @@ class LoopResult:
 
     @property
     def chosen_effects(self) -> list[str]:
-        return [s.chosen.name for s in self.chosen_steps]
+        """The final model's effects, in the order they were added (a swapped-in effect takes
+        the place of the one it replaced)."""
+        return list(self.final.effects)
 
     @property
     def chosen(self) -> Candidate | None:
-        """The last candidate added (the final model), or None."""
+        """The final model as a candidate, or None when no effect was chosen."""
         steps = self.chosen_steps
-        return steps[-1].chosen if steps else None
+        return steps[-1].result if steps else None
 
     @property
     def candidates(self) -> list[Candidate]:
@@ -167,7 +178,10 @@ class LoopResult:
 
     @property
     def indistinguishable(self) -> list[list[str]]:
-        return [[s.chosen.name, *(c.name for c in s.tied)] for s in self.chosen_steps if s.tied]
+        """For each final effect that a mimic could replace without a significant loss: the
+        effect and its mimics."""
+        return [[e, *(c.name for c in self.ties[e])] for e in self.final.effects
+                if self.ties.get(e)]  # fmt: skip
 
     @property
     def chosen_effect(self) -> str:
@@ -175,12 +189,12 @@ class LoopResult:
         supported" (or "too few rows")."""
         if self.too_few_rows:
             return TOO_FEW_ROWS
-        steps = self.chosen_steps
-        if not steps:
+        if not self.final.effects:
             return NONE_SUPPORTED
-        if steps[0].tied:
-            return "indistinguishable: " + ", ".join(self.indistinguishable[0])
-        return steps[0].chosen.name
+        first = self.final.effects[0]
+        if self.ties.get(first):
+            return "indistinguishable: " + ", ".join([first, *(c.name for c in self.ties[first])])
+        return first
 
     @property
     def error_after(self) -> float:
@@ -227,21 +241,25 @@ class LoopResult:
             )
         else:
             sequence = []
-            for s in steps:
-                words = f"{s.chosen.name} ({_parameter_text(self.model, s.chosen)})"
-                if s.tied:
+            final = self.chosen
+            for name in self.final.effects:
+                words = f"{name} ({_parameter_text(self.model, name, final.fit.params)})"
+                if self.ties.get(name):
                     words += (
                         " - indistinguishable on these data from "
-                        + ", ".join(c.name for c in s.tied)
+                        + ", ".join(c.name for c in self.ties[name])
                         + "; "
-                        + _separation_text(self.model, [s.chosen, *s.tied])
+                        + _separation_text(self.model, [name, *(c.name for c in self.ties[name])])
                     )
                 sequence.append(words)
+            swaps = [f"{out} replaced by {into}" for s in steps for out, into, _ in s.swaps]
             parts.append(
-                "Effects added in order: " + "; then ".join(sequence) + f". Held-out {metric} "
+                "Effects chosen: " + "; ".join(sequence) + f". Held-out {metric} "
                 f"{self.baseline_error:.4g} -> "
-                + " -> ".join(f"{s.chosen.held_out_error:.4g}" for s in steps)
-                + f" {unit}."
+                + " -> ".join(f"{s.reported_error:.4g}" for s in steps)
+                + f" {unit}"
+                + (f" (after each step; {', '.join(swaps)} on the way)" if swaps else "")
+                + "."
             )
         if self.unexplained:
             found = "; ".join(
@@ -257,7 +275,7 @@ class LoopResult:
                 lead + f"structure remains after the final model ({found}). The model's "
                 "library lacks an effect that explains it."
             )
-        elif steps and not any(s.tied for s in steps):
+        elif steps and not self.indistinguishable:
             parts.append("No structure is left in the residuals (Holm-adjusted).")
         if self.noise_structure:
             parts.append(
@@ -344,26 +362,28 @@ class LoopResult:
             "start_error": step.start_error,
             "wilcoxon_threshold": step.threshold,
             "effect": step.chosen.name if step.chosen else None,
-            "parameters": step.chosen.fit.params if step.chosen else {},
-            "held_out_error": step.chosen.held_out_error if step.chosen else step.start_error,
-            "tied_with": [c.name for c in step.tied],
+            "swaps": [{"out": out, "in": into} for out, into, _ in step.swaps],
+            "effects_after": list(step.result.effects) if step.result else list(step.start.effects),
+            "parameters": step.result.fit.params if step.result else {},
+            "held_out_error": step.result.held_out_error if step.result else step.start_error,
+            "held_out_error_on_first_loss": step.reported_error if step.result else None,
             "candidates": [c.summary(step.start_error) for c in step.candidates],
         }
 
 
-def _parameter_text(model: LoopModel, candidate: Candidate) -> str:
-    own = {p.name: p for p in model.effect(candidate.name).parameters}
+def _parameter_text(model: LoopModel, effect: str, params: dict[str, float]) -> str:
+    own = {p.name: p for p in model.effect(effect).parameters}
     return ", ".join(
-        f"{name} = {candidate.fit.params[name]:.4g}{'' if p.unit == '-' else ' ' + p.unit}"
+        f"{name} = {params[name]:.4g}{'' if p.unit == '-' else ' ' + p.unit}"
         for name, p in own.items()
     )
 
 
-def _separation_text(model: LoopModel, candidates: list[Candidate]) -> str:
+def _separation_text(model: LoopModel, names: list[str]) -> str:
     observables = [
-        f"{c.name} changes {model.effect(c.name).observable}"
-        for c in candidates
-        if model.effect(c.name).observable
+        f"{name} changes {model.effect(name).observable}"
+        for name in names
+        if model.effect(name).observable
     ]
     if not observables:
         return (
@@ -510,6 +530,65 @@ def _remaining_structure(model, data, scorer, final, final_error, rule, variable
     return summary, unexplained, noise
 
 
+# --- refinements of the greedy selection ---------------------------------------------------
+
+
+def _evaluated(model, scorer, name, effects) -> Candidate:
+    fitted, held, error, losses = scorer.evaluate(model, effects)
+    return Candidate(name, effects, model.effect(name).description, fitted, held, error, losses,
+                     math.nan, True)  # fmt: skip
+
+
+def _improve_by_swaps(model, scorer, step: Step, remaining: list[str], say) -> None:
+    """Replace an earlier effect of the step's model by one not chosen while that lowers both
+    the held-out error and AICc (a greedy first pick can be a mimic of the true effect, which
+    the second effect then shows up)."""
+    while True:
+        current = step.result
+        best = None
+        for k, out in enumerate(current.effects[:-1]):
+            for into in remaining:
+                effects = (*current.effects[:k], into, *current.effects[k + 1:])
+                if not model.combinable(effects):
+                    continue
+                trial = _evaluated(model, scorer, into, effects)
+                better = (trial.held_out_error < current.held_out_error
+                          and trial.fit.aicc < current.fit.aicc)  # fmt: skip
+                if better and (best is None or trial.held_out_error < best[2].held_out_error):
+                    best = (out, into, trial)
+        if best is None:
+            return
+        out, into, trial = best
+        say(f"step {step.index}: {out} replaced by {into}: held-out {trial.held_out_error:.4g}")
+        step.swaps.append(best)
+        remaining.remove(into)
+        remaining.append(out)
+
+
+def _ties(model, scorer, final: Fit, final_losses, names, rule, say) -> dict[str, list]:
+    """For each effect of the final model, the effects not chosen that could take its place
+    without a significant loss (the final model's per-row held-out losses do not beat the
+    swapped model's at ``alpha``, one-sided Wilcoxon), where the swapped model still beats
+    the final model without that effect: on these data the two cannot be told apart."""
+    ties: dict[str, list[Candidate]] = {}
+    others = [n for n in names if n not in final.effects]
+    for k, effect in enumerate(final.effects):
+        without = final.effects[:k] + final.effects[k + 1:]
+        _, _, error_without, _ = scorer.evaluate(model, without)
+        ties[effect] = []
+        for into in others:
+            effects = (*final.effects[:k], into, *final.effects[k + 1:])
+            if not model.combinable(effects):
+                continue
+            trial = _evaluated(model, scorer, into, effects)
+            if trial.held_out_error < error_without and _wilcoxon_p(
+                trial.losses, final_losses
+            ) >= rule.alpha:
+                ties[effect].append(trial)
+                say(f"{effect} and {into} are indistinguishable on these data")
+    return ties
+
+
 # --- the loop -------------------------------------------------------------------------------
 
 
@@ -548,7 +627,7 @@ def run_loop(
 
     current: Effects = ()
     loss = _step_loss(model, data, scale, current, rule)
-    scorer = _Scorer(data, scale, loss)
+    scorer = first_scorer = _Scorer(data, scale, loss)
     start, start_held, start_error, start_losses = scorer.evaluate(model, current)
     baseline, baseline_held, baseline_error = start, start_held, start_error
     say(f"baseline: held-out {data.metric} {baseline_error:.4g}, AICc {baseline.aicc:.2f}")
@@ -587,23 +666,25 @@ def run_loop(
             )
         supported = [c for c in candidates if c.supported]
         chosen = min(supported, key=lambda c: c.held_out_error) if supported else None
-        tied = []
-        if chosen is not None:
-            tied = [
-                c for c in candidates
-                if c is not chosen and c.held_out_error < start_error
-                and _wilcoxon_p(c.losses, chosen.losses) >= rule.alpha
-            ]  # fmt: skip
-        steps.append(Step(len(steps) + 1, start, start_error, start_losses, loss, threshold,
-                          candidates, chosen, tied))  # fmt: skip
+        step = Step(len(steps) + 1, start, start_error, start_losses, loss, threshold,
+                    candidates, chosen)  # fmt: skip
+        steps.append(step)
         if chosen is None:
             break
-        current = chosen.effects
         remaining.remove(chosen.name)
+        if len(chosen.effects) > 1:
+            _improve_by_swaps(model, scorer, step, remaining, say)
+        current = step.result.effects
         loss = _step_loss(model, data, scale, current, rule)
         scorer = _Scorer(data, scale, loss)
         start, start_held, start_error, start_losses = scorer.evaluate(model, current)
-    final, final_error = start, start_error
+    final = start
+    # errors before and after on one scale: the first step's loss (with Huber, each step's
+    # robust scale is re-estimated, so its own errors compare only within the step)
+    for step in steps:
+        if step.result is not None:
+            step.reported_error = first_scorer.error(step.result.held_out)
+    final_error = first_scorer.error(start_held)
     structure_before = residual_analysis.structure(
         (observed - baseline.prediction) / scale, with_prediction(baseline.prediction), rule.alpha
     )
@@ -611,13 +692,14 @@ def run_loop(
         model, data, scorer, final, final_error, rule, with_prediction(final.prediction),
         predicted_name,
     )
+    ties = _ties(model, scorer, final, start_losses, names, rule, say)
     outliers: list[int] = []
     if rule.loss == "huber":
         z = standardised(final.prediction, observed, scale)
         outliers = [int(i) for i in np.flatnonzero(np.abs(z) > OUTLIER_SIGMAS * robust_sigma(z))]
     return LoopResult(data, model, rule, scale, baseline, baseline_held, baseline_error, steps,
                       final, final_error, structure_before, structure_after, unexplained, noise,
-                      outliers)  # fmt: skip
+                      outliers, ties=ties)  # fmt: skip
 
 
 __all__ = [

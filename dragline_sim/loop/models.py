@@ -46,4 +46,6 @@ def model_for(dataset: MeasuredDataset) -> LoopModel:
     if cls in (NewlandsPayloadModel, TriaxialFrictionModel):
         source = dataset.source.parent if dataset.source else Path(".")
         return cls(dataset.model_config, source)
+    if cls is StereoRangingModel:  # offers the effects its condition columns allow
+        return cls(dataset.model_config, tuple(c.name for c in dataset.conditions))
     return cls(dataset.model_config)

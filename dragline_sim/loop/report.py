@@ -113,8 +113,6 @@ def _candidate_table(result: LoopResult, step) -> list[str]:
         mark = "yes" if c.supported else "no"
         if step.chosen is c:
             mark = "**chosen**"
-        elif c in step.tied:
-            mark += " (tied)"
         lines.append(
             f"| {c.name} | {params} | {c.held_out_error:.4g} | {change:+.0f} % | {aicc} | "
             f"{c.p_value:.2g} | {mark} |"
@@ -122,6 +120,12 @@ def _candidate_table(result: LoopResult, step) -> list[str]:
     reasons = [f"- {c.name}: {'; '.join(c.reasons)}" for c in step.candidates if not c.supported]
     if reasons:
         lines += ["", "Not supported:", "", *reasons]
+    for out, into, trial in step.swaps:
+        lines += [
+            "",
+            f"Then {out} was replaced by {into} (held-out {metric} {trial.held_out_error:.4g}, "
+            f"AICc {trial.fit.aicc:.2f}: both lower).",
+        ]
     return [*lines, ""]
 
 
@@ -145,14 +149,18 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
         "",
         f"**Verdict: {figures['chosen_effect']}.** {figures['verdict']}",
         "",
-        f"**Data** ({len(data)} rows; outcome `{data.outcome.name}` in {data.outcome.unit}): "
+        f"**Data** ({len(data)} row{'' if len(data) == 1 else 's'}; outcome "
+        f"`{data.outcome.name}` in {data.outcome.unit}): "
         f"{data.description}",
         "",
         f"**Model** `{result.model.name}`: {result.model.description}.",
         "",
-        f"Held-out {metric} {number(figures['error_before'])} {unit} before, "
-        f"{number(figures['error_after'])} {unit} after ({figures['validation']} "
-        "cross-validation"
+        (f"In-sample {metric} {figures['error_before_in_sample']:.4g} {unit} (too few rows "
+         "to hold any out"  # fmt: skip
+         if result.too_few_rows else
+         f"Held-out {metric} {number(figures['error_before'])} {unit} before, "
+         f"{number(figures['error_after'])} {unit} after ({figures['validation']} "
+         "cross-validation")
         + ("; rows weighted by the model's noise scale" if figures["weights"]["kind"] != "equal"
            else "")  # fmt: skip
         + ("; Huber loss" if result.rule.loss == "huber" else "")
@@ -172,6 +180,15 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
                 else "no effect chosen "
             )
             + f"(thesis PFC model {extra['thesis_weighted_error_pct_of_pfc']:.2f} %).",
+            "",
+        ]
+    grid = extra.get("dem_grid")
+    if grid:
+        lines += [
+            f"DEM grid: {grid['grid_points']} points, {grid['records_reused']} read from "
+            f"`{Path(grid['results']).name}`, {grid['records_computed']} computed; "
+            f"{grid['stale_records_not_used']} cached record(s) made with other settings or "
+            f"another code version were not used (code version {grid['code_version']}).",
             "",
         ]
     if result.model.declared:
