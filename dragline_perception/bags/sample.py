@@ -24,6 +24,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import shutil
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,6 +115,23 @@ def write_sample_bag(
     typestore = interfaces.register()
     intrinsics = rig.intrinsics()
     truths = []
+    # the bag is written inside a hidden sibling folder and moved into place whole, so a kill
+    # leaves no half bag at ``out`` (rosbags names the storage file after the bag's folder,
+    # hence the folder of the same name inside the scratch folder)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        bag = _write_bag(scratch / out.name, rig, cycle, seed, storage, images, jpeg_quality,
+                         progress, typestore, intrinsics, truths)  # fmt: skip
+        os.replace(scratch / out.name, out)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return SampleBag(out, out / GROUND_TRUTH_FILE, storage, images, bag.frames, bag.messages,
+                     bag.size_bytes)  # fmt: skip
+
+
+def _write_bag(out, rig, cycle, seed, storage, images, jpeg_quality, progress, typestore,
+               intrinsics, truths) -> SampleBag:  # fmt: skip
     messages = 0
     with Writer(out, version=9, storage_plugin=STORAGES[storage]) as writer:
         writer.set_custom_data(BASELINE_KEY, repr(float(rig.baseline_m)))

@@ -4,6 +4,9 @@ Boxes are in pixels, ``(xmin, ymin, xmax, ymax)``, origin at the top-left corner
 image, x to the right, y down; a box covers the continuous pixel-area ``[xmin, xmax) x
 [ymin, ymax)`` (so a box of one pixel at column 3 is ``xmin=3, xmax=4``). Labels are 0-based
 class ids into :data:`dragline_perception.detection.classes.CLASS_NAMES`.
+
+:class:`ImageDetections` (what a detector found) lives in :mod:`dragline_perception.core`, which
+onboard code imports; it is re-exported here for the offline readers and writers.
 """
 
 from __future__ import annotations
@@ -12,14 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dragline_perception.core.detections import AnnotationError, ImageDetections
 from dragline_perception.detection.classes import CLASS_NAMES
-from dragline_perception.errors import PerceptionError
 
 __all__ = ["AnnotationError", "ImageAnnotation", "ImageDetections"]
-
-
-class AnnotationError(PerceptionError, ValueError):
-    """A box or label that cannot be right (outside the image, inverted, unknown class)."""
 
 
 @dataclass(frozen=True)
@@ -88,38 +87,3 @@ class ImageAnnotation:
         """``(N, 4)`` boxes divided by width and height: the detector's coordinates."""
         scale = np.array([self.width, self.height, self.width, self.height], dtype=np.float64)
         return self.boxes / scale
-
-
-@dataclass(frozen=True)
-class ImageDetections:
-    """What a detector found in one image: pixel boxes as in :class:`ImageAnnotation`.
-
-    Attributes:
-        boxes: ``(M, 4)`` float64, pixel ``xmin, ymin, xmax, ymax``.
-        scores: ``(M,)`` float64 confidences in [0, 1], any order.
-        labels: ``(M,)`` int64 class ids.
-    """
-
-    boxes: np.ndarray
-    scores: np.ndarray
-    labels: np.ndarray
-
-    def __post_init__(self) -> None:
-        boxes = np.asarray(self.boxes, dtype=np.float64).reshape(-1, 4)
-        scores = np.asarray(self.scores, dtype=np.float64).reshape(-1)
-        labels = np.asarray(self.labels, dtype=np.int64).reshape(-1)
-        if not (len(boxes) == len(scores) == len(labels)):
-            raise AnnotationError(
-                f"{len(boxes)} boxes, {len(scores)} scores and {len(labels)} labels"
-            )
-        object.__setattr__(self, "boxes", boxes)
-        object.__setattr__(self, "scores", scores)
-        object.__setattr__(self, "labels", labels)
-
-    def __len__(self) -> int:
-        return len(self.labels)
-
-    def above(self, score_threshold: float) -> ImageDetections:
-        """The detections whose score is at least ``score_threshold``."""
-        keep = self.scores >= score_threshold
-        return ImageDetections(self.boxes[keep], self.scores[keep], self.labels[keep])

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from dragline_perception.evaluation.box_ops import pairwise_iou
+from dragline_perception.core.boxes import pairwise_iou
 from dragline_perception.ranging.camera import (
     PIXEL_CENTRE_OFFSET,
     PinholeIntrinsics,

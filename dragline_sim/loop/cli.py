@@ -134,10 +134,12 @@ def main(argv: list[str] | None = None) -> int:
         name = _output_name(dataset.name, f"{dataset.source}: [dataset] name")
         out = Path(args.out) if args.out else Path("docs/reports/loop") / name
         figures = write_report(out, result)
-        print(
-            f"{dataset.name}: {figures['chosen_effect']}; held-out {dataset.metric} "
-            f"{figures['error_before']:.4g} -> {figures['error_after']:.4g}; report {out}/report.md"
-        )
+        if figures["error_before"] is None:  # too few rows to hold any out
+            errors = f"in-sample {dataset.metric} {figures['error_before_in_sample']:.4g}"
+        else:
+            errors = (f"held-out {dataset.metric} {figures['error_before']:.4g} -> "
+                      f"{figures['error_after']:.4g}")  # fmt: skip
+        print(f"{dataset.name}: {figures['chosen_effect']}; {errors}; report {out}/report.md")
         return 0
     except DraglineSimError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -152,6 +152,7 @@ class LoopResult:
     outliers: list[int]
     too_few_rows: bool = False
     ties: dict[str, list[Candidate]] = field(default_factory=dict)  # final effect -> mimics
+    closures: list[dict] = field(default_factory=list)  # too few rows: what would close the gap
 
     # --- what was chosen ------------------------------------------------------------------
 
@@ -343,6 +344,7 @@ class LoopResult:
                 else None,
             },
             "outliers": self.outliers,
+            "closing_parameters_untested": self.closures,
             "error_before": self.baseline_error,
             "error_after": self.error_after,
             "error_before_in_sample": self.dataset.error(self.baseline.prediction),
@@ -622,8 +624,20 @@ def run_loop(
         structure = residual_analysis.structure(observed - baseline.prediction, variables,
                                                 rule.alpha)  # fmt: skip
         say(f"{len(data)} row(s): too few to test any effect")
+        closures = []
+        for name in names:  # what each effect would need to close the gap: not a test
+            if model.combinable((name,)):
+                closing = fit(model, data, (name,), scale=scale)
+                own = model.effect(name).parameters
+                at_bound = [p.name for p in own
+                            if closing.params[p.name] in (p.lower, p.upper) and p.lower < p.upper]
+                closures.append({"effect": name,
+                                 "parameters": {p.name: closing.params[p.name] for p in own},
+                                 "at_bound": at_bound,
+                                 "error_in_sample": data.error(closing.prediction)})  # fmt: skip
         return LoopResult(data, model, rule, scale, baseline, held, error, [], baseline, error,
-                          structure, structure, [], [], [], too_few_rows=True)  # fmt: skip
+                          structure, structure, [], [], [], too_few_rows=True,
+                          closures=closures)  # fmt: skip
 
     current: Effects = ()
     loss = _step_loss(model, data, scale, current, rule)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from dragline_sim.files import atomic_path, write_text
+from dragline_sim.loop.dataset import MIN_ROWS_FOR_EFFECTS
 from dragline_sim.loop.decide import LoopResult
 from dragline_sim.loop.residuals import describe
 
@@ -39,6 +40,21 @@ def plot_residuals(path: Path, result: LoopResult) -> Path:
     if np.ptp(result.dataset.observed) > 0:  # else a slope of -1 by construction (decide.py)
         variables[predicted] = result.baseline.prediction
     names = list(variables)
+    if not names:  # no condition varies (a single measured value): measured beside the model
+        fig, ax = plt.subplots(figsize=(4.8, 3.6))
+        rows = np.arange(len(result.dataset.observed))
+        ax.plot(rows, result.dataset.observed, "o", ms=8, label="measured")
+        ax.plot(rows, result.baseline.prediction, "s", ms=8, label="model")
+        ax.set_xticks(rows)
+        ax.set_xlabel("row")
+        ax.set_ylabel(f"{result.dataset.outcome.name} ({result.dataset.outcome.unit})")
+        ax.set_title(f"{result.dataset.name}: measured and model")
+        ax.legend()
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110)
+        plt.close(fig)
+        return path
     fig, axes = plt.subplots(
         2, len(names), figsize=(3.6 * len(names), 6.0), squeeze=False, sharey="row"
     )
@@ -194,15 +210,33 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
     if result.model.declared:
         declared = ", ".join(f"{k} = {v:.5g}" for k, v in figures["declared_parameters"].items())
         lines += [f"Declared parameters, calibrated first: {declared}.", ""]
-    lines += ["## Residuals of the baseline", ""]
-    lines += [f"- {line}" for line in describe(result.structure_before)]
-    lines += ["", "## Forward selection", ""]
-    if not result.steps:
-        lines += ["No effect was tried (too few rows).", ""]
-    for step in result.steps:
-        lines += _candidate_table(result, step)
-    lines += ["## Residuals after the final model", ""]
-    lines += [f"- {line}" for line in describe(result.structure_after)]
+    if result.too_few_rows:
+        lines += [
+            "## What would close the gap (not a test)",
+            "",
+            f"Each effect's parameter fitted to the {len(data)} row(s). On so few rows every "
+            "one-parameter effect can match the measurement, so this says how large each "
+            "effect would have to be, not which (if any) is the cause.",
+            "",
+            f"| effect | parameters | in-sample {metric} |",
+            "|---|---|---|",
+            *(
+                f"| {c['effect']} | "
+                + ", ".join(f"{k} = {v:.4g}" for k, v in c["parameters"].items())
+                + (" (at its bound: it cannot close the gap)" if c["at_bound"] else "")
+                + f" | {c['error_in_sample']:.3g} |"
+                for c in figures["closing_parameters_untested"]
+            ),
+            "",
+        ]
+    else:
+        lines += ["## Residuals of the baseline", ""]
+        lines += [f"- {line}" for line in describe(result.structure_before)]
+        lines += ["", "## Forward selection", ""]
+        for step in result.steps:
+            lines += _candidate_table(result, step)
+        lines += ["## Residuals after the final model", ""]
+        lines += [f"- {line}" for line in describe(result.structure_after)]
     if figures["unexplained_structure"]:
         lines += ["", "Unexplained (no effect of the library removes it):", ""]
         for u in figures["unexplained_structure"]:
@@ -216,7 +250,7 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
     lines += ["", "![residuals](residuals.png)", ""]
     if result.candidates:
         lines += ["![candidates](candidates.png)", ""]
-    candidates = max(len(result.candidates), 1)
+    candidates = max(len(result.model.effects if result.too_few_rows else result.candidates), 1)
     if result.too_few_rows or 0.5 ** len(data) >= result.rule.alpha / candidates:
         lines += [
             "## Too few rows for the rule",
@@ -229,7 +263,7 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
                "effects would close the gap."),  # fmt: skip
             "",
         ]
-    if len(data) < SMALL_DATASET_ROWS:
+    if MIN_ROWS_FOR_EFFECTS <= len(data) < SMALL_DATASET_ROWS:
         lines += [
             "## What these data can support",
             "",

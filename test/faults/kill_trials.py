@@ -216,20 +216,26 @@ def _same_final_state(a: Path, b: Path) -> bool:
 
 
 def dem_random_kill_trials(
-    folder: Path, scenario: Path, reference: bytes, runs: int, tally: Tally, rng: random.Random
+    folder: Path, scenario: Path, reference: bytes, runs: int, tally: Tally, rng: random.Random,
+    kills_per_run: int = 6,
 ) -> None:
-    """Each of ``runs`` runs is killed at random instants, resumed, killed again ... until one
-    resume ends by itself; its time series and final state equal the uninterrupted run's."""
+    """Each of ``runs`` runs is killed ``kills_per_run`` times at random instants (each kill
+    of a resume of the one before), then resumed to its end: its time series and final state
+    equal the uninterrupted run's. The instants are drawn over the uninterrupted run's own
+    wall time (start-up included), so kills land before, during and after the first rows."""
+    started = time.monotonic()
+    _child(_dem_command(scenario, folder / "timing")).wait(timeout=900)
+    span = time.monotonic() - started
     for run in range(runs):
         out = folder / f"killed-{run}"
         kills = 0
-        for _attempt in range(40):
+        for _attempt in range(kills_per_run):
             proc = _child(_dem_command(scenario, out))
-            if not _kill_after(proc, rng.uniform(0.3, 2.5)):
-                break
-            kills += 1
+            kills += _kill_after(proc, rng.uniform(0.1, 1.0) * span)
+        final = _child(_dem_command(scenario, out))
+        final.wait(timeout=900)
         series = (out / "tiny" / "timeseries.csv").read_bytes()
-        ok = proc.returncode == 0 and series == reference and _same_final_state(
+        ok = final.returncode == 0 and series == reference and _same_final_state(
             out / "tiny" / "checkpoint.npz", folder / "reference" / "tiny" / "checkpoint.npz"
         )
         for _ in range(kills):
