@@ -1,6 +1,7 @@
 """The DEM package imports in one direction: no module imports one from a higher layer.
 
-Reference: the layer order documented in README.md ("Layers") and dragline_sim/__init__.py.
+Reference: the layer order documented in docs/simulation.md ("Layers") and
+dragline_sim/__init__.py.
 """
 
 from __future__ import annotations
