@@ -39,10 +39,38 @@ setup(
     },
     install_requires=["setuptools"],
     zip_safe=False,
+    # ``dragline`` subcommands and loop models are found through these groups, so that
+    # dragline_sim never imports dragline_perception and another installed package can add a
+    # command or a model by declaring an entry point of its own. A command's help line is the
+    # first line of its function's docstring (else its module's), read without importing it.
     entry_points={
         "console_scripts": [
             "detector = dragline_perception.node.detector:main",
             "dragline = dragline_perception.cli:main",
+        ],
+        "dragline.commands": [
+            "demo = dragline_perception.demo:main",
+            "sim = dragline_sim.cli:main",
+            "sim-demo = dragline_sim.demo:main",
+            "bucket = dragline_sim.bucket.cli:main",
+            "calibrate = dragline_sim.calibration.cli:main",
+            "loop = dragline_sim.loop.cli:main",
+            "synth = dragline_perception.data.synthetic:main",
+            "train = dragline_perception.training.cli:main",
+            "sample-bag = dragline_perception.bags.sample:main",
+            "replay = dragline_perception.bags.replay:main",
+            "ranging-accuracy = dragline_perception.bags.accuracy:main",
+            "evaluate = dragline_perception.training.evaluate:main",
+            "play = dragline_perception.node.bag_player:main",
+            "hparams = dragline_perception.training.experiment:main",
+        ],
+        "dragline.loop_models": [
+            "stereo_ranging = dragline_perception.loop_models:StereoRangingModel",
+            "newlands_payload = dragline_sim.loop.newlands_model:NewlandsPayloadModel",
+            "triaxial_friction = dragline_sim.loop.triaxial_model:TriaxialFrictionModel",
+        ],
+        "dragline.loop_examples": [
+            "stereo_ranging = dragline_perception.loop_survey:write_example_survey",
         ],
     },
 )

@@ -2,7 +2,11 @@
 
 A subcommand is a function ``main(argv: list[str]) -> int`` that parses its own arguments with
 argparse (``prog="dragline <name>"``), so ``dragline <name> --help`` shows that subcommand's
-help. Adding one is one line in :data:`SUBCOMMANDS`.
+help. Subcommands are entry points of the group :data:`GROUP` (``setup.py`` declares the
+built-in ones), so any installed package adds one with a line in its own metadata, e.g.
+``"dragline.commands": ["survey = my_package.survey:main"]``. The help line ``dragline --help``
+shows is the first sentence of that function's docstring (else its module's), read from the
+source without importing it.
 
 Importing this module imports neither ``rclpy`` nor ``torch``: ``dragline --help`` is instant.
 """
@@ -10,50 +14,62 @@ Importing this module imports neither ``rclpy`` nor ``torch``: ``dragline --help
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
+import importlib.util
+import re
 import sys
 from collections.abc import Callable, Sequence
+from importlib.metadata import EntryPoint, entry_points
 
-__all__ = ["SUBCOMMANDS", "build_parser", "load_subcommand", "main"]
+__all__ = ["GROUP", "build_parser", "commands", "help_line", "load_subcommand", "main"]
 
-#: name -> (module path, function name, one-line help). Kept in the order ``--help`` lists them.
-SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
-    "demo": ("dragline_perception.demo", "main", "run the main job on its embedded defaults"),
-    "sim": ("dragline_sim.cli", "main", "DEM simulation: run a TOML scenario"),
-    "bucket": (
-        "dragline_sim.bucket.cli",
-        "main",
-        "bucket-fill model: runs, experiments, validation",
-    ),
-    "calibrate": (
-        "dragline_sim.calibration.cli",
-        "main",
-        "XGBoost calibration of DEM parameters (thesis 3.2)",
-    ),
-    "loop": (
-        "dragline_sim.loop.cli",
-        "main",
-        "measured data: residuals, missing effect, error",
-    ),
-    "synth": ("dragline_perception.data.synthetic", "main", "write synthetic labelled mine scenes"),
-    "train": ("dragline_perception.training.cli", "main", "train or resume a DragNet model"),
-    "sample-bag": ("dragline_perception.bags.sample", "main", "write a stereo sample bag"),
-    "replay": ("dragline_perception.bags.replay", "main", "run a stereo bag through the pipeline"),
-    "ranging-accuracy": ("dragline_perception.bags.accuracy", "main", "ranging accuracy on a bag"),
-    "evaluate": ("dragline_perception.training.evaluate", "main", "score a DragNet model"),
-    "play": ("dragline_perception.node.bag_player", "main", "publish a rosbag2 over DDS"),
-    "hparams": (
-        "dragline_perception.training.experiment",
-        "main",
-        "the DragNet hyper-parameter experiment (thesis Table 4.4)",
-    ),
-}
+GROUP = "dragline.commands"
 
 Subcommand = Callable[[list[str]], int]
 
 
 class SubcommandUnavailable(Exception):
     """A registered subcommand's module or function does not exist (yet)."""
+
+
+def commands() -> dict[str, EntryPoint]:
+    """The registered subcommands by name, in the order ``--help`` lists them."""
+    return {ep.name: ep for ep in entry_points(group=GROUP)}
+
+
+_PREFIX = re.compile(r"^``dragline [\w-]+``:\s*")
+
+
+def _first_line(text: str | None) -> str:
+    """The first sentence of a docstring's first paragraph, without a ``dragline NAME``: lead."""
+    if not text or not text.strip():
+        return ""
+    paragraph = " ".join(text.strip().split("\n\n")[0].split())
+    sentence = _PREFIX.sub("", paragraph).split(". ")[0].rstrip(".")
+    return sentence[:1].lower() + sentence[1:] if sentence[1:2].islower() else sentence
+
+
+def help_line(entry: EntryPoint) -> str:
+    """The first docstring sentence of the entry point's function, else of its module ("" when
+    neither has one or the source cannot be found); the module is parsed, not imported."""
+    try:
+        spec = importlib.util.find_spec(entry.module)
+    except (ImportError, ValueError):
+        return ""
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return ""
+    try:
+        with open(spec.origin, encoding="utf-8") as handle:
+            tree = ast.parse(handle.read())
+    except (OSError, SyntaxError):
+        return ""
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == entry.attr:
+            line = _first_line(ast.get_docstring(node))
+            if line:
+                return line
+    return _first_line(ast.get_docstring(tree))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,9 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Walking-dragline perception and DEM excavation simulation.",
         epilog="Run 'dragline COMMAND --help' for the options of one command.",
     )
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
-    for name, (_, _, help_line) in SUBCOMMANDS.items():
-        commands.add_parser(name, help=help_line, add_help=False)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for name, entry in commands().items():
+        subparsers.add_parser(name, help=help_line(entry), add_help=False)
     return parser
 
 
@@ -78,12 +94,13 @@ def load_subcommand(name: str) -> Subcommand:
     """Import the function registered under ``name``.
 
     Raises:
-        KeyError: ``name`` is not in :data:`SUBCOMMANDS`.
+        KeyError: no subcommand ``name`` is registered.
         SubcommandUnavailable: its module (or the package above it) or function does not
             exist. A module that exists but fails to import for another reason, such as a
             missing third-party dependency, raises its own error unchanged.
     """
-    module_path, function_name, _ = SUBCOMMANDS[name]
+    entry = commands()[name]
+    module_path, function_name = entry.module, entry.attr
     try:
         module = importlib.import_module(module_path)
     except ModuleNotFoundError as err:
@@ -103,7 +120,7 @@ def load_subcommand(name: str) -> Subcommand:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``dragline [COMMAND [ARGS...]]``; returns the process exit code."""
     args = list(sys.argv[1:] if argv is None else argv)
-    if args and args[0] in SUBCOMMANDS:
+    if args and args[0] in commands():
         try:
             subcommand = load_subcommand(args[0])
         except SubcommandUnavailable as err:

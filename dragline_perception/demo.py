@@ -4,8 +4,9 @@
    ground truth) is played over real DDS to the ``detector`` node running the bundled DragNet;
    the demo listens to the node's matched-object topic and prints each ranged object beside
    its true range, then the median error.
-2. **Simulation**: the DEM demo of :mod:`dragline_sim.demo` (a bed deposited under gravity and
-   a blade dragged through it).
+2. **Simulation**: the ``dragline sim-demo`` command (a bed deposited under gravity and a
+   blade dragged through it), found through the ``dragline.commands`` entry points like any
+   other subcommand, so this module does not import the simulation package.
 
 Discovery is kept on this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless set).
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dragline_perception.evaluation.box_ops import pairwise_iou
+from dragline_perception.core.boxes import pairwise_iou
 
 __all__ = ["SAMPLE_BAG", "main", "stereo_demo"]
 
@@ -151,7 +152,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary.pop("rows")
         print(f"[demo] perception: {json.dumps(summary)}", flush=True)
     if not args.skip_sim:
-        from dragline_sim.demo import main as sim_demo
+        from dragline_perception.cli import SubcommandUnavailable, load_subcommand
 
+        try:
+            sim_demo = load_subcommand("sim-demo")
+        except (KeyError, SubcommandUnavailable) as err:
+            print(f"[demo] the DEM part is not available: {err}", flush=True)
+            return 1
         return sim_demo(sim_args)
     return 0

@@ -1,14 +1,17 @@
 """The stereo pipeline: detect both views in one batch, match them, range each match.
 
-One :class:`StereoPipeline` object is what the ``detector`` node, bag replay and the tests
-run, so live and offline results come from the same code. It is ROS-free: inputs are RGB
-arrays, tilt angles in radians and optional intrinsics; outputs are plain dataclasses that
-the shells turn into messages.
+One :class:`StereoPipeline`, made by :func:`build_pipeline` from a
+:class:`~dragline_perception.config.PipelineConfig`, is what the ``detector`` node, bag replay,
+the demo and the accuracy tools run, so live and offline results come from the same code. It
+is ROS-free: inputs are RGB arrays, tilt angles in radians and optional intrinsics; outputs
+are plain dataclasses that the shells turn into messages. A pipeline never changes: for other
+settings :meth:`StereoPipeline.reconfigured` returns a new one (sharing the loaded network
+when the model fields are the same).
 
 Per pair (thesis 4.4.6, Figures 4.9-4.10):
 
-1. Both images go through the detector as one batch; detections below ``score_threshold``
-   are dropped.
+1. Both images go through the detector as one batch; its post-processing drops detections
+   below ``score_threshold``.
 2. Left and right detections are matched one-to-one: same class and IoU of their normalized
    boxes at least ``iou_threshold`` (``matcher = "iou"``), or IoU after removing the disparity
    the geometry allows (``matcher = "epipolar"``, needs intrinsics).
@@ -23,58 +26,41 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from dragline_perception.data.annotations import ImageDetections
+from dragline_perception.config import MATCHERS, PipelineConfig
+from dragline_perception.core.detections import ImageDetections
 from dragline_perception.ranging.camera import PinholeIntrinsics, StereoGeometry
 from dragline_perception.ranging.matching import Match, match_by_iou, match_epipolar
 from dragline_perception.ranging.triangulation import RangeResult, try_triangulate
 
-__all__ = ["RangedObject", "StereoFrame", "StereoPipeline", "StereoResult", "StereoSettings"]
+__all__ = [
+    "MATCHERS",
+    "DetectsImages",
+    "PipelineConfig",
+    "RangedObject",
+    "StereoFrame",
+    "StereoPipeline",
+    "StereoResult",
+    "build_pipeline",
+]
 
-MATCHERS = ("iou", "epipolar")
 
+class DetectsImages(Protocol):
+    """What the pipeline needs of a detector: its label map and batched detection.
 
-@dataclass(frozen=True)
-class StereoSettings:
-    """Thresholds and rig constants. Lengths in metres, angles in radians.
-
-    Attributes:
-        baseline_m: distance between the two cameras (thesis x).
-        score_threshold: detections below this score are dropped.
-        iou_threshold: least IoU of a left/right match.
-        matcher: "iou" (the thesis's) or "epipolar".
-        min_range_m, max_range_m: the ranges the epipolar matcher searches.
-        angle_sigma_rad: one standard deviation of each tilt sensor reading.
-        centre_sigma_px: one standard deviation of a box centre, pixels (with intrinsics).
-        min_convergence_rad: rays converging by less than this are rejected.
+    A detector that also has ``with_score_threshold(t)`` (the real one) is given the
+    config's threshold for its post-processing; one without it (a test's stand-in) is used
+    as it is.
     """
 
-    baseline_m: float = 10.0
-    score_threshold: float = 0.5
-    iou_threshold: float = 0.5
-    matcher: str = "iou"
-    min_range_m: float = 5.0
-    max_range_m: float = 2000.0
-    angle_sigma_rad: float = math.radians(0.1)
-    centre_sigma_px: float = 2.0
-    min_convergence_rad: float = 1e-3
+    class_names: Sequence[str]
 
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.baseline_m) and self.baseline_m > 0):
-            raise ValueError(f"baseline_m must be a positive length, got {self.baseline_m}")
-        if not 0 <= self.score_threshold <= 1:
-            raise ValueError(f"score_threshold must be in [0, 1], got {self.score_threshold}")
-        if not 0 < self.iou_threshold <= 1:
-            raise ValueError(f"iou_threshold must be in (0, 1], got {self.iou_threshold}")
-        if self.matcher not in MATCHERS:
-            raise ValueError(f"matcher must be one of {MATCHERS}, got {self.matcher!r}")
-        if not 0 < self.min_range_m < self.max_range_m:
-            raise ValueError("need 0 < min_range_m < max_range_m")
-        if self.angle_sigma_rad < 0 or self.centre_sigma_px < 0:
-            raise ValueError("angle_sigma_rad and centre_sigma_px must be >= 0")
+    def detect(self, images: list[np.ndarray]) -> list[ImageDetections]: ...
 
 
 @dataclass(frozen=True)
@@ -127,20 +113,35 @@ class StereoResult:
 
 
 class StereoPipeline:
-    """Detect, match and range; see the module docstring. ``detector`` has ``detect(images)``."""
+    """Detect, match and range; see the module docstring.
 
-    def __init__(self, detector, settings: StereoSettings | None = None) -> None:
-        self.detector = detector
-        self.settings = settings or StereoSettings()
+    Args:
+        detector: see :class:`DetectsImages`; the network is not loaded here.
+        config: thresholds, matcher and rig (its model fields are what ``detector`` was
+            loaded from, when :func:`build_pipeline` made it).
+    """
+
+    def __init__(self, detector: DetectsImages, config: PipelineConfig | None = None) -> None:
+        self.config = config or PipelineConfig()
+        with_threshold = getattr(detector, "with_score_threshold", None)
+        self.detector = (
+            with_threshold(self.config.score_threshold) if with_threshold else detector
+        )
+
+    def reconfigured(self, config: PipelineConfig) -> StereoPipeline:
+        """A pipeline for ``config``: the same loaded network when only thresholds, matcher
+        or rig differ (cheap), else :func:`build_pipeline` (loads the model)."""
+        if config.same_model(self.config):
+            return StereoPipeline(self.detector, config)
+        return build_pipeline(config)
 
     @property
     def class_names(self) -> tuple[str, ...]:
         return tuple(self.detector.class_names)
 
     def detect(self, images: list[np.ndarray]) -> list[ImageDetections]:
-        """Detections above the score threshold, one batch for all images."""
-        threshold = self.settings.score_threshold
-        return [d.above(threshold) for d in self.detector.detect(images)]
+        """Detections of every image, one batch (post-processing applied the threshold)."""
+        return list(self.detector.detect(images))
 
     def process(self, frame: StereoFrame) -> StereoResult:
         start = time.perf_counter()
@@ -165,7 +166,7 @@ class StereoPipeline:
         if frame.left_intrinsics is None or frame.right_intrinsics is None:
             return None
         return StereoGeometry(
-            self.settings.baseline_m,
+            self.config.baseline_m,
             frame.left_intrinsics,
             frame.right_intrinsics,
             frame.left_tilt_rad,
@@ -173,7 +174,7 @@ class StereoPipeline:
         )
 
     def matches(self, frame: StereoFrame, result: StereoResult) -> list[Match]:
-        s = self.settings
+        s = self.config
         left_boxes, right_boxes = result.normalized("left"), result.normalized("right")
         if s.matcher == "epipolar":
             geometry = self._geometry(frame) if self._tilts_ok(frame) else None
@@ -198,7 +199,7 @@ class StereoPipeline:
         return math.isfinite(frame.left_tilt_rad) and math.isfinite(frame.right_tilt_rad)
 
     def match_and_range(self, frame: StereoFrame, result: StereoResult) -> None:
-        s = self.settings
+        s = self.config
         for match in self.matches(frame, result):
             theta1, theta2, sigma1, sigma2 = self._ray_angles(frame, result, match)
             ranged = try_triangulate(
@@ -222,7 +223,7 @@ class StereoPipeline:
             )
 
     def _ray_angles(self, frame: StereoFrame, result: StereoResult, match: Match):
-        s = self.settings
+        s = self.config
         theta1, theta2 = frame.left_tilt_rad, frame.right_tilt_rad
         sigma1 = sigma2 = s.angle_sigma_rad
         if frame.left_intrinsics is not None and frame.right_intrinsics is not None:
@@ -236,3 +237,14 @@ class StereoPipeline:
             sigma1 = math.hypot(sigma1, s.centre_sigma_px / left_k.fx)
             sigma2 = math.hypot(sigma2, s.centre_sigma_px / right_k.fx)
         return theta1, theta2, sigma1, sigma2
+
+
+def build_pipeline(config: PipelineConfig, detector: DetectsImages | None = None) -> StereoPipeline:
+    """The pipeline of ``config``: loads its detector
+    (:func:`~dragline_perception.detection.detector.load_detector`) unless one is given.
+    Imports torch only when it loads one, so importing this module stays light."""
+    if detector is None:
+        from dragline_perception.detection.detector import load_detector
+
+        detector = load_detector(config)
+    return StereoPipeline(detector, config)

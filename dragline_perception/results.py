@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from dragline_perception.data.annotations import ImageDetections
+from dragline_perception.core.detections import ImageDetections
 from dragline_perception.pipeline import StereoResult
 
 __all__ = ["detection_array_record", "detection_record", "matched_array_record"]

@@ -1,4 +1,4 @@
-"""``dragline demo``: the main job on its embedded defaults.
+"""``dragline sim-demo`` (the second half of ``dragline demo``): the DEM demo.
 
 For now: a small DEM bed deposited under gravity and a flat blade dragged through it at
 0.5 m/s, printing the settled bed's figures and the blade's drag force against distance (it
@@ -43,7 +43,10 @@ def blade_mesh(width_y: float, height_z: float, x: float, z0: float) -> Triangle
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="dragline demo", description=__doc__.split("\n\n")[0])
+    """The DEM demo: a bed deposited under gravity and a blade dragged through it."""
+    parser = argparse.ArgumentParser(
+        prog="dragline sim-demo", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--particles", type=int, default=BED["count"])
     parser.add_argument("--drag-steps", type=int, default=12000)
     parser.add_argument("--threads", type=int, default=None)

@@ -5,6 +5,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+from importlib.metadata import EntryPoint
 from pathlib import Path
 
 import pytest
@@ -119,10 +120,14 @@ def test_dragline_help_lists_subcommands():
     result = _run([str(script), "--help"], cwd=REPO)
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("usage: dragline")
-    for name, (_, _, help_line) in cli.SUBCOMMANDS.items():
+    registered = cli.commands()
+    assert {"demo", "sim", "sim-demo", "loop", "replay"} <= set(registered)
+    text = "".join(result.stdout.split())  # argparse wraps long help lines, also at hyphens
+    for name, entry in registered.items():
         assert name in result.stdout
-        assert help_line in result.stdout
-    assert {"demo", "sim"} <= set(cli.SUBCOMMANDS)
+        help_line = cli.help_line(entry)
+        assert help_line and "".join(help_line.split()) in text, (name, help_line)
+    assert "themainjobonitsembeddeddefaults" in text
 
 
 @pytest.fixture
@@ -146,10 +151,15 @@ def scratch_modules(tmp_path, monkeypatch):
     )
     (tmp_path / "scratch_broken.py").write_text("import scratch_no_such_dependency\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setitem(cli.SUBCOMMANDS, "echo", ("scratch_echo", "main", "echo"))
-    monkeypatch.setitem(cli.SUBCOMMANDS, "ghost", ("scratch_pkg.ghost", "main", "absent"))
-    monkeypatch.setitem(cli.SUBCOMMANDS, "nofunc", ("scratch_echo", "run", "no function"))
-    monkeypatch.setitem(cli.SUBCOMMANDS, "broken", ("scratch_broken", "main", "bad import"))
+    registered = dict(cli.commands())
+    for name, value in {
+        "echo": "scratch_echo:main",
+        "ghost": "scratch_pkg.ghost:main",
+        "nofunc": "scratch_echo:run",
+        "broken": "scratch_broken:main",
+    }.items():  # as another installed package's entry points would add them
+        registered[name] = EntryPoint(name, value, cli.GROUP)
+    monkeypatch.setattr(cli, "commands", lambda: registered)
     yield
     sys.modules.pop("scratch_echo", None)
     sys.modules.pop("scratch_broken", None)

@@ -36,14 +36,14 @@ from dragline_perception.bags.frames import BagTopics, PairSettings, StereoPairs
 from dragline_perception.bags.ground_truth import FrameTruth, read_ground_truth
 from dragline_perception.bags.reading import BagReader
 from dragline_perception.bags.sample import SAMPLE_BAG
+from dragline_perception.config import MATCHERS, PipelineConfig
 from dragline_perception.data.synthetic_layout import FORMATION_CLASS_IDS
 from dragline_perception.evaluation.box_ops import pairwise_iou
 from dragline_perception.pipeline import (
-    MATCHERS,
     StereoFrame,
     StereoPipeline,
     StereoResult,
-    StereoSettings,
+    build_pipeline,
 )
 
 __all__ = ["MatchVerdict", "MatcherTally", "evaluate_ranging", "main", "score_pair"]
@@ -168,24 +168,25 @@ def evaluate_ranging(
     detector: Any,
     *,
     matchers: Iterable[str] = MATCHERS,
-    settings: StereoSettings | None = None,
+    config: PipelineConfig | None = None,
     topics: BagTopics | None = None,
     pair_settings: PairSettings | None = None,
 ) -> dict[str, Any]:
     """The accuracy figures of ``detector`` on a bag with ``ground_truth.json`` (a dict).
 
-    ``settings`` gives thresholds; its baseline and tilt sigma are replaced by the ground
-    truth's rig. Raises :class:`BagError` for a damaged bag or a missing ground truth.
+    ``config`` gives thresholds; its baseline and tilt sigma are replaced by the ground
+    truth's rig. ``detector`` is loaded once and shared by the matchers' pipelines. Raises
+    :class:`BagError` for a damaged bag or a missing ground truth.
     """
     bag = Path(bag)
     truth = read_ground_truth(bag)
     by_stamp = truth.by_left_stamp()
     base = replace(
-        settings or StereoSettings(),
+        config or PipelineConfig(),
         baseline_m=truth.rig.baseline_m,
         angle_sigma_rad=max(truth.rig.tilt_noise_rad, 1e-6),
     )
-    pipelines = {m: StereoPipeline(detector, replace(base, matcher=m)) for m in matchers}
+    pipelines = {m: build_pipeline(replace(base, matcher=m), detector) for m in matchers}
     tallies = {m: MatcherTally() for m in pipelines}
     pairs_read = unmatched_stamps = 0
     with BagReader(bag) as reader:
@@ -213,7 +214,8 @@ def evaluate_ranging(
 
 def main(argv: list[str] | None = None) -> int:
     """``dragline ranging-accuracy``: the ranging accuracy figures as one JSON line."""
-    from dragline_perception.bags.replay import add_pipeline_arguments, load_detector
+    from dragline_perception.bags.replay import add_pipeline_arguments, pipeline_config
+    from dragline_perception.detection.detector import load_detector
     from dragline_perception.errors import PerceptionError
 
     parser = argparse.ArgumentParser(
@@ -226,11 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     add_pipeline_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        detector = load_detector(args)
-        settings = StereoSettings(
-            score_threshold=args.score_threshold, iou_threshold=args.iou_threshold
-        )
-        report = evaluate_ranging(args.bag, detector, settings=settings)
+        config = pipeline_config(args)
+        report = evaluate_ranging(args.bag, load_detector(config), config=config)
     except (BagError, PerceptionError, ValueError) as err:
         parser.exit(1, f"dragline ranging-accuracy: error: {err}\n")
     report["model"] = str(args.model) if args.model else "bundled"

@@ -49,8 +49,9 @@ from dragline_perception.bags import convert
 from dragline_perception.bags.errors import BagError, ReplayInterrupted
 from dragline_perception.bags.frames import BagTopics, FramePair, PairSettings, StereoPairs
 from dragline_perception.bags.reading import BASELINE_KEY, BagMessage, BagReader, bag_custom_data
+from dragline_perception.config import BACKENDS, DEVICES, MATCHERS, PipelineConfig
 from dragline_perception.images import COMPRESSED_TYPE, IMAGE_TYPE, ImageError, decode_image
-from dragline_perception.pipeline import MATCHERS, StereoPipeline, StereoResult, StereoSettings
+from dragline_perception.pipeline import StereoPipeline, StereoResult, build_pipeline
 from dragline_perception.results import detection_array_record, matched_array_record
 from dragline_sim.files import fsync_folder
 
@@ -320,7 +321,7 @@ def replay(
     Args:
         input_bag: a rosbag2 folder (MCAP or sqlite3) or an ``.mcap`` file.
         output: results bag folder to create (see :func:`output_folder`).
-        pipeline: the :class:`StereoPipeline` (its settings give baseline and matcher).
+        pipeline: the :class:`StereoPipeline` (its config gives baseline and matcher).
         topics, pair_settings: input topics and pairing rules (:mod:`.frames`).
         frame_id: frame id of the matched objects (the stereo rig).
         progress: show a tqdm progress bar (on stderr).
@@ -501,30 +502,34 @@ def default_baseline(input_bag: str | Path) -> float | None:
 
 
 def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
-    """The detector and pipeline options shared by ``replay`` and ``ranging-accuracy``."""
+    """The :class:`PipelineConfig` options shared by ``replay`` and ``ranging-accuracy``."""
+    default = PipelineConfig()
     parser.add_argument("--model", type=Path, default=None,
                         help="DragNet checkpoint (default: the bundled models/dragnet.pt)")
-    parser.add_argument("--backend", choices=("eager", "torchscript", "opencv"), default="eager")
-    parser.add_argument("--device", choices=("auto", "cpu", "cuda"), default="cpu")
-    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
-    parser.add_argument("--score-threshold", type=float, default=StereoSettings.score_threshold)
-    parser.add_argument("--iou-threshold", type=float, default=StereoSettings.iou_threshold)
+    parser.add_argument("--backend", choices=BACKENDS, default=default.backend,
+                        help="inference backend; auto: the fastest measured (default auto)")
+    parser.add_argument("--device", choices=DEVICES, default=default.device)
+    parser.add_argument("--threads", type=int, default=default.num_threads,
+                        help="torch / OpenCV CPU threads (default 0: all cores but one)")
+    parser.add_argument("--input-size", type=int, default=default.input_size,
+                        help="network input side, pixels (default 0: the checkpoint's)")
+    parser.add_argument("--score-threshold", type=float, default=default.score_threshold)
+    parser.add_argument("--iou-threshold", type=float, default=default.iou_threshold)
 
 
-def load_detector(args: argparse.Namespace) -> Any:
-    """The detector the options name; raises ModelFileError with the file's problem."""
-    import torch
-
-    from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
-    from dragline_perception.errors import ModelFileError
-
-    torch.set_num_threads(max(1, args.threads))
-    if args.model is None and not BUNDLED_MODEL.exists():
-        raise ModelFileError(
-            f"the bundled model {BUNDLED_MODEL} is not there (train it with 'dragline train', "
-            "see dragline_perception/models/dragnet_bundled.toml) and no --model was given"
-        )
-    return Detector.from_file(args.model, args.backend, args.device)
+def pipeline_config(args: argparse.Namespace, **fields: Any) -> PipelineConfig:
+    """The :class:`PipelineConfig` of the :func:`add_pipeline_arguments` options, with
+    ``fields`` (matcher, baseline_m, ...) on top. Raises ConfigError (a ValueError)."""
+    return PipelineConfig(
+        model_path=str(args.model or ""),
+        backend=args.backend,
+        device=args.device,
+        num_threads=max(0, args.threads),
+        input_size=args.input_size,
+        score_threshold=args.score_threshold,
+        iou_threshold=args.iou_threshold,
+        **fields,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -541,7 +546,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--matcher", choices=MATCHERS, default="iou")
     parser.add_argument("--baseline", type=float, default=None,
                         help="metres (default: the bag's custom_data "
-                        f"{BASELINE_KEY}, else {StereoSettings.baseline_m})")
+                        f"{BASELINE_KEY}, else {PipelineConfig.baseline_m})")
     add_pipeline_arguments(parser)
     parser.add_argument("--slop", type=float, default=PairSettings.slop_s,
                         help="seconds between paired left/right stamps (default %(default)s)")
@@ -560,13 +565,10 @@ def main(argv: list[str] | None = None) -> int:
 
     baseline = args.baseline if args.baseline is not None else default_baseline(args.input)
     try:
-        settings = StereoSettings(
-            baseline_m=baseline or StereoSettings.baseline_m,
-            score_threshold=args.score_threshold,
-            iou_threshold=args.iou_threshold,
-            matcher=args.matcher,
+        config = pipeline_config(
+            args, baseline_m=baseline or PipelineConfig.baseline_m, matcher=args.matcher
         )
-        pipeline = StereoPipeline(load_detector(args), settings)
+        pipeline = build_pipeline(config)
         summary = replay(
             args.input,
             args.out,
@@ -586,6 +588,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(status, f"dragline replay: error: {err}\n")
     except (PerceptionError, ValueError) as err:
         parser.exit(1, f"dragline replay: error: {err}\n")
-    print(f"baseline {settings.baseline_m} m, matcher {settings.matcher}")
+    backend = getattr(pipeline.detector, "backend", config.backend)
+    print(f"baseline {config.baseline_m} m, matcher {config.matcher}, backend {backend}")
     print("\n".join(summary.lines()))
     return 0

@@ -4,11 +4,22 @@ One :class:`Detector` wraps a loaded DragNet and one of three interchangeable ba
 run the network: ``eager`` (the torch module, on CUDA when asked and present), ``torchscript``
 and ``opencv`` (the ONNX export in OpenCV's DNN module). Pre- and post-processing are shared,
 so for the same weights every backend returns the same detections up to float rounding.
+
+:func:`load_detector` is the one loader: the node, bag replay, the demo and the accuracy tools
+all get their detector from a :class:`~dragline_perception.config.PipelineConfig` through it
+(checkpoint, input size, threads, backend, score threshold). ``backend = "auto"`` builds the
+candidates of :data:`AUTO_CANDIDATES`, times each on a batch of two images at the network's
+input size and keeps the fastest; the timings stay on the detector (``backend_timings_ms``)
+for the node's diagnostics. On a CPU the ONNX export in OpenCV's DNN module is usually about
+three times faster than eager torch (DragNet at 300 px, one thread).
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import tempfile
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,14 +27,26 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dragline_perception.data.annotations import ImageDetections
-from dragline_perception.detection.model import DragNet, load_model
+from dragline_perception.config import PipelineConfig, cpu_threads
+from dragline_perception.core.detections import ImageDetections
+from dragline_perception.detection.model import DragNet, build_dragnet, load_model
 from dragline_perception.detection.postprocess import PostprocessSettings, postprocess
 from dragline_perception.detection.preprocess import images_to_tensor
+from dragline_perception.errors import ModelFileError
 
-__all__ = ["BACKENDS", "BUNDLED_MODEL", "Detector", "resolve_device"]
+__all__ = [
+    "AUTO_CANDIDATES",
+    "BACKENDS",
+    "BUNDLED_MODEL",
+    "Detector",
+    "load_detector",
+    "resolve_device",
+]
 
 BACKENDS = ("eager", "torchscript", "opencv")
+AUTO_CANDIDATES = ("opencv", "eager")
+"""What ``backend = "auto"`` tries. TorchScript is left out: on CPU it runs as fast as eager
+but its export takes seconds more at every activation."""
 BUNDLED_MODEL = Path(__file__).resolve().parent.parent / "models" / "dragnet.pt"
 
 
@@ -45,9 +68,17 @@ class Detector:
         model: a DragNet (its config gives input size, anchors and post-processing).
         backend: one of :data:`BACKENDS`.
         device: for ``eager``: ``auto``, ``cpu`` or ``cuda``.
+        score_threshold: the lowest score post-processing keeps; None: the checkpoint's
+            (0.01, for offline scoring at every operating point).
     """
 
-    def __init__(self, model: DragNet, backend: str = "eager", device: str = "auto") -> None:
+    def __init__(
+        self,
+        model: DragNet,
+        backend: str = "eager",
+        device: str = "auto",
+        score_threshold: float | None = None,
+    ) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.model = model.eval()
@@ -56,6 +87,9 @@ class Detector:
         self.model.to(self.device)
         self.config = model.config
         self.settings = model.postprocess_settings()
+        if score_threshold is not None:
+            self.settings = dataclasses.replace(self.settings, score_threshold=score_threshold)
+        self.backend_timings_ms: dict[str, float] = {}
         self._anchors = model.anchors.detach().cpu()
         self._run = self._make_runner()
 
@@ -69,6 +103,18 @@ class Detector:
     @property
     def class_names(self) -> tuple[str, ...]:
         return self.config.class_names
+
+    @property
+    def score_threshold(self) -> float:
+        return self.settings.score_threshold
+
+    def with_score_threshold(self, score_threshold: float) -> Detector:
+        """This detector (the same loaded network and backend) with another threshold."""
+        if score_threshold == self.settings.score_threshold:
+            return self
+        other = copy.copy(self)
+        other.settings = dataclasses.replace(self.settings, score_threshold=score_threshold)
+        return other
 
     def _make_runner(self):
         if self.backend == "eager":
@@ -125,3 +171,61 @@ class Detector:
             scale = np.array([width, height, width, height], dtype=np.float64)
             out.append(ImageDetections(boxes.numpy() * scale, scores.numpy(), labels.numpy()))
         return out
+
+
+def _model(config: PipelineConfig) -> DragNet:
+    path = config.model_file or BUNDLED_MODEL
+    if config.model_file is None and not BUNDLED_MODEL.exists():
+        raise ModelFileError(
+            f"the bundled model {BUNDLED_MODEL} is not there (train it with 'dragline train', "
+            "see dragline_perception/models/dragnet_bundled.toml); give a model_path"
+        )
+    model = load_model(path)
+    size = config.input_size
+    if size > 0 and size != model.config.input_size:
+        # The SSD is fully convolutional: only the anchors change with the input size.
+        resized = build_dragnet(dataclasses.replace(model.config, input_size=size))
+        resized.load_state_dict(model.state_dict())
+        model = resized
+    return model.eval()
+
+
+def _time_ms(detector: Detector, repeats: int = 3) -> float:
+    side = detector.config.input_size
+    images = [np.full((side, side, 3), 127, dtype=np.uint8)] * 2
+    detector.raw_outputs(images)  # warm-up: first-run allocations, lazy initialisation
+    start = time.perf_counter()
+    for _ in range(repeats):
+        detector.raw_outputs(images)
+    return 1000.0 * (time.perf_counter() - start) / repeats
+
+
+def load_detector(config: PipelineConfig) -> Detector:
+    """The detector ``config`` names: its checkpoint (resized to ``input_size`` when set), on
+    ``num_threads`` CPU threads, with the backend (``auto``: the fastest measured of
+    :data:`AUTO_CANDIDATES`) and ``score_threshold`` in post-processing.
+
+    Raises :class:`ModelFileError` when the checkpoint cannot be read.
+    """
+    threads = cpu_threads(config.num_threads)
+    torch.set_num_threads(threads)
+    model = _model(config)
+    if config.backend != "auto":
+        return Detector(model, config.backend, config.device, config.score_threshold)
+    import cv2
+
+    cv2.setNumThreads(threads)
+    timings: dict[str, float] = {}
+    best: Detector | None = None
+    for backend in AUTO_CANDIDATES:
+        try:
+            candidate = Detector(model, backend, config.device, config.score_threshold)
+            timings[backend] = _time_ms(candidate)
+        except (RuntimeError, ValueError, ImportError, cv2.error):
+            continue  # a backend this machine cannot run (an export or OpenCV failure)
+        if best is None or timings[backend] < timings[best.backend]:
+            best = candidate
+    if best is None:
+        raise ModelFileError(f"no backend of {AUTO_CANDIDATES} could run {config.model_path!r}")
+    best.backend_timings_ms = timings
+    return best

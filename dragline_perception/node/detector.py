@@ -24,7 +24,13 @@ Inputs (topics are parameters, see :mod:`.parameters`):
 
 Per synchronised pair (:class:`~dragline_perception.ranging.sync.ApproximateTimeSync`,
 ``sync_slop_s``) the worker runs the shared :class:`~dragline_perception.pipeline.StereoPipeline`
-(both views in one batch, match, range) and publishes, with the input stamps and frames, the
+(both views in one batch, match, range), built on activate by
+:func:`~dragline_perception.pipeline.build_pipeline` from the parameters'
+:class:`~dragline_perception.config.PipelineConfig`. A runtime parameter change makes a new
+config and a new pipeline (sharing the loaded network), which the worker picks up at its next
+job; nothing the worker is running is changed from another thread. The backend running
+(``backend = auto``: the fastest measured at activation) and the timings are in the
+diagnostics and publishes, with the input stamps and frames, the
 per-camera detections, the matched objects and optionally a debug image
 (:mod:`.live_messages` gives the encoding), and ``diagnostic_msgs/DiagnosticArray`` health once
 per ``diagnostics_period_s``. A camera silent for over ``camera_timeout_s`` is reported WARN and
@@ -54,6 +60,7 @@ from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
+from dragline_perception.config import cpu_threads
 from dragline_perception.errors import ModelFileError, PerceptionError
 from dragline_perception.node import outputs
 from dragline_perception.node.health import (
@@ -70,10 +77,10 @@ from dragline_perception.node.parameters import (
     SETTINGS_FIELDS,
     check_value,
     parameters_help,
-    stereo_settings,
+    pipeline_config,
 )
 from dragline_perception.node.worker import LatestOnlyWorker
-from dragline_perception.pipeline import StereoPipeline, StereoSettings
+from dragline_perception.pipeline import PipelineConfig, StereoPipeline, build_pipeline
 from dragline_perception.ranging.errors import RangingError
 from dragline_perception.ranging.sync import ApproximateTimeSync
 
@@ -112,6 +119,7 @@ class DetectorNode(LifecycleNode):
 
     Attributes:
         pipeline: the :class:`StereoPipeline` while active (the model is loaded), else None.
+            Replaced, never changed, when a parameter changes.
         cameras: per camera its :class:`CameraInput` (after configure).
     """
 
@@ -125,7 +133,7 @@ class DetectorNode(LifecycleNode):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._lifecycle = "unconfigured"
         self._activation_error = ""
-        self._settings: StereoSettings | None = None
+        self._config: PipelineConfig | None = None
         self.pipeline: StereoPipeline | None = None
         self.cameras: dict[str, CameraInput] = {}
         self.worker: LatestOnlyWorker | None = None
@@ -154,7 +162,7 @@ class DetectorNode(LifecycleNode):
                 return SetParametersResult(successful=False, reason=reason)
         if any(p.name in SETTINGS_FIELDS for p in params):
             try:
-                stereo_settings(self._values(params))
+                pipeline_config(self._values(params))
             except ValueError as err:
                 return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -162,7 +170,9 @@ class DetectorNode(LifecycleNode):
     def _apply_parameters(self, params: list[Parameter]) -> None:
         names = {p.name for p in params}
         if names & set(SETTINGS_FIELDS):
-            self._settings = stereo_settings(self._values())
+            self._config = pipeline_config(self._values())
+            if self.pipeline is not None:  # runtime fields only: the loaded network is kept
+                self.pipeline = self.pipeline.reconfigured(self._config)
         if "max_rate_hz" in names and self.worker is not None:
             self.worker.max_rate_hz = self._value("max_rate_hz")
         if self._inputs is not None and "sync_slop_s" in names:
@@ -195,21 +205,25 @@ class DetectorNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            detector = outputs.load_detector(self._values())
+            pipeline = build_pipeline(self._config)
         except (PerceptionError, ValueError, RuntimeError, OSError) as err:
             missing = isinstance(err, ModelFileError)
             hint = " (set model_path to a DragNet checkpoint)" if missing else ""
             self._activation_error = f"{err}{hint}"
             self.get_logger().error(f"activate failed, model not loaded: {self._activation_error}")
             return TransitionCallbackReturn.FAILURE
-        self.pipeline = StereoPipeline(detector, self._settings)
+        self.pipeline = pipeline
         self._activation_error = ""
         result = super().on_activate(state)
         self._lifecycle = "active"
         self.worker.start()
+        detector = pipeline.detector
+        timings = ", ".join(f"{k} {v:.0f} ms" for k, v in detector.backend_timings_ms.items())
         self.get_logger().info(
-            f"active: {len(self.pipeline.class_names)} classes, input "
-            f"{detector.config.input_size} px, backend {detector.backend} on {detector.device}"
+            f"active: {len(pipeline.class_names)} classes, input "
+            f"{detector.config.input_size} px, backend {detector.backend} on {detector.device}, "
+            f"{cpu_threads(self._config.num_threads)} threads"
+            + (f" (measured: {timings})" if timings else "")
         )
         return result
 
@@ -249,7 +263,7 @@ class DetectorNode(LifecycleNode):
         problems = [check_value(p.name, v[p.name]) for p in PARAMETERS]
         if any(problems):
             raise ValueError("; ".join(p for p in problems if p))
-        self._settings = stereo_settings(v)
+        self._config = pipeline_config(v)
         now_ns = self._steady.now().nanoseconds
         compressed = v["image_transport"] == "compressed"
         topics = {
@@ -362,10 +376,9 @@ class DetectorNode(LifecycleNode):
     # -- processing (worker thread) --------------------------------------------------------
 
     def _process_job(self, job: PairJob | SingleJob) -> None:
-        pipeline = self.pipeline
+        pipeline = self.pipeline  # read once: a parameter change swaps in a new one
         if pipeline is None:
             return
-        pipeline.settings = self._settings
         if isinstance(job, PairJob):
             output = run_pair(pipeline, job, self._outputs.rig_frame_id)
             images = {"left": job.left.rgb, "right": job.right.rgb}
@@ -401,7 +414,18 @@ class DetectorNode(LifecycleNode):
             incompatible_qos=self._incompatible_qos,
             errors=worker.errors,
             tilt_source=dict(stats.tilt_source),
+            **self._backend_figures(),
         )
+
+    def _backend_figures(self) -> dict[str, Any]:
+        detector = getattr(self.pipeline, "detector", None)
+        if detector is None or self._config is None:
+            return {}
+        return {
+            "backend": str(getattr(detector, "backend", "")),
+            "backend_timings_ms": dict(getattr(detector, "backend_timings_ms", {})),
+            "threads": cpu_threads(self._config.num_threads),
+        }
 
     def _publish_diagnostics(self) -> None:
         now_ns = self._steady.now().nanoseconds

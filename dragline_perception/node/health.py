@@ -185,6 +185,10 @@ class PipelineSnapshot:
         incompatible_qos: incompatible-QoS events on the subscriptions.
         errors: pipeline calls that raised.
         tilt_source: per camera, ``topic`` or ``parameter`` (fallback) for the last pair.
+        backend: the inference backend running (``""`` while no model is loaded).
+        backend_timings_ms: for ``backend = auto``, each tried backend's time for a batch of
+            two images at activation, milliseconds.
+        threads: CPU threads given to inference (0 while no model is loaded).
     """
 
     lifecycle: str
@@ -203,6 +207,9 @@ class PipelineSnapshot:
     incompatible_qos: int = 0
     errors: int = 0
     tilt_source: dict[str, str] = field(default_factory=dict)
+    backend: str = ""
+    backend_timings_ms: dict[str, float] = field(default_factory=dict)
+    threads: int = 0
 
 
 def _pipeline_level(s: PipelineSnapshot) -> tuple[int, str]:
@@ -246,6 +253,12 @@ def pipeline_status(node_name: str, s: PipelineSnapshot) -> DiagnosticStatus:
     }
     values.update({f"bad_frames.{k}": v for k, v in sorted(s.bad_frames.items())})
     values.update({f"tilt_source.{k}": v for k, v in sorted(s.tilt_source.items())})
+    if s.backend:
+        values["backend"] = s.backend
+        values["threads"] = s.threads
+        values.update(
+            {f"backend_ms.{k}": f"{v:.1f}" for k, v in sorted(s.backend_timings_ms.items())}
+        )
     return DiagnosticStatus(
         level=level,
         name=f"{node_name}: pipeline",

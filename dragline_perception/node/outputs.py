@@ -1,12 +1,12 @@
-"""The node's outputs: loading the model, publishing one job's records, counting what went out.
+"""The node's outputs: publishing one job's records, counting what went out.
 
 Kept apart from :mod:`.detector` so the node class only wires callbacks. Everything here runs
-in the worker thread except :func:`load_detector` (called on activate).
+in the worker thread. (The model is loaded by :func:`dragline_perception.pipeline.build_pipeline`,
+the loader bag replay uses too.)
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,31 +25,7 @@ from dragline_perception.node.live_messages import (
     ns_to_time,
 )
 
-__all__ = ["Publishers", "Stats", "load_detector"]
-
-
-def load_detector(values: dict[str, Any]):
-    """The :class:`~dragline_perception.detection.detector.Detector` the parameters name.
-
-    ``model_path`` (empty: the bundled model), ``backend``, ``device``; ``input_size > 0``
-    rebuilds the network for that square input with the checkpoint's weights (the SSD is
-    fully convolutional; only the anchors change); ``num_threads > 0`` sets torch's CPU
-    threads (process-wide). Imports torch here, so the node module does not.
-    """
-    import torch
-
-    from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
-    from dragline_perception.detection.model import build_dragnet, load_model
-
-    if values["num_threads"] > 0:
-        torch.set_num_threads(int(values["num_threads"]))
-    model = load_model(values["model_path"] or BUNDLED_MODEL)
-    size = int(values["input_size"])
-    if size > 0 and size != model.config.input_size:
-        resized = build_dragnet(dataclasses.replace(model.config, input_size=size))
-        resized.load_state_dict(model.state_dict())
-        model = resized.eval()
-    return Detector(model, values["backend"], values["device"])
+__all__ = ["Publishers", "Stats"]
 
 
 @dataclass

@@ -20,15 +20,15 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 
-from dragline_perception.pipeline import StereoSettings
+from dragline_perception.config import BACKENDS, DEVICES, FIELDS, PipelineConfig
 
 __all__ = [
     "PARAMETERS",
     "ParameterSpec",
     "check_value",
     "parameters_help",
+    "pipeline_config",
     "spec",
-    "stereo_settings",
 ]
 
 _TYPES = {
@@ -85,7 +85,7 @@ class ParameterSpec:
 
 
 def _settings_default(name: str) -> Any:
-    return {f.name: f.default for f in fields(StereoSettings)}[name]
+    return {f.name: f.default for f in fields(PipelineConfig)}[name]
 
 
 PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -145,7 +145,7 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("publish_matched_objects", True, "publish the matched objects"),
     ParameterSpec("publish_debug_image", False, "publish the annotated debug image"),
     ParameterSpec("rig_frame_id", "stereo_rig", "frame_id of the matched objects (rig frame)"),
-    # Rig and pipeline (StereoSettings)
+    # Rig and pipeline (PipelineConfig)
     ParameterSpec(
         "baseline_m", _settings_default("baseline_m"), "camera baseline, metres", True, low=0.0
     ),
@@ -237,17 +237,26 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
     # Model
     ParameterSpec("model_path", "", "DragNet checkpoint; empty: the bundled model"),
     ParameterSpec(
-        "backend", "eager", "inference backend", choices=("eager", "torchscript", "opencv")
+        "backend",
+        _settings_default("backend"),
+        "inference backend; auto: the fastest measured at activation (see diagnostics)",
+        choices=BACKENDS,
     ),
-    ParameterSpec("device", "auto", "eager backend device", choices=("auto", "cpu", "cuda")),
+    ParameterSpec("device", _settings_default("device"), "eager backend device", choices=DEVICES),
     ParameterSpec(
         "input_size", 0, "network input side, pixels (0: the checkpoint's)", low=0, high=4096
     ),
-    ParameterSpec("num_threads", 0, "torch CPU threads (0: leave torch's default)", low=0),
+    ParameterSpec(
+        "num_threads",
+        _settings_default("num_threads"),
+        "torch / OpenCV CPU threads (0: all cores but one, kept for DDS and decoding)",
+        low=0,
+    ),
 )
 
 _BY_NAME = {p.name: p for p in PARAMETERS}
-SETTINGS_FIELDS = tuple(f.name for f in fields(StereoSettings))
+SETTINGS_FIELDS = FIELDS
+"""Parameters that are :class:`PipelineConfig` fields: a change builds a new config."""
 
 
 def spec(name: str) -> ParameterSpec:
@@ -268,9 +277,10 @@ def check_value(name: str, value: Any) -> str:
     return ""
 
 
-def stereo_settings(values: dict[str, Any]) -> StereoSettings:
-    """The :class:`StereoSettings` of parameter ``values`` (ValueError when inconsistent)."""
-    return StereoSettings(**{name: values[name] for name in SETTINGS_FIELDS})
+def pipeline_config(values: dict[str, Any]) -> PipelineConfig:
+    """The :class:`PipelineConfig` of parameter ``values`` (ConfigError, a ValueError, when
+    inconsistent)."""
+    return PipelineConfig(**{name: values[name] for name in SETTINGS_FIELDS})
 
 
 def _format_default(value: Any) -> str:

@@ -8,7 +8,6 @@ dragline loop example-survey OUT --tilt-bias-deg 0.5   # a synthetic stereo surv
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -49,59 +48,29 @@ def _parser() -> argparse.ArgumentParser:
 def _models() -> None:
     from dragline_sim.loop import models
 
-    for name, cls in models.MODELS.items():
+    for name, cls in models.model_classes().items():
         print(f"{name}: {cls.description}")
     print("effects: run `dragline loop run` on a dataset of that model; see docs/loop.md")
 
 
-def _example_survey(args) -> Path:
-    from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
-    from dragline_sim.loop.dataset import (
-        MIN_ROWS_FOR_EFFECTS,
-        Column,
-        MeasuredDataset,
-        write_dataset,
-    )
+EXAMPLES_GROUP = "dragline.loop_examples"
+"""Entry points ``model name -> writer(out, name, *, rows, tilt_bias_deg, baseline_error_m,
+seed) -> Path``; ``example-survey`` runs the ``stereo_ranging`` one."""
 
-    if args.rows < MIN_ROWS_FOR_EFFECTS:
+
+def _example_survey(args) -> Path:
+    from importlib.metadata import entry_points
+
+    writers = {ep.name: ep for ep in entry_points(group=EXAMPLES_GROUP)}
+    if "stereo_ranging" not in writers:
         raise ConfigError(
-            f"--rows must be {MIN_ROWS_FOR_EFFECTS} or more (what the loop needs to test an "
-            f"effect), got {args.rows}"
+            "example-survey needs the stereo_ranging example of the dragline_perception "
+            f"package (entry point group {EXAMPLES_GROUP}); it is not installed"
         )
-    if args.baseline_error_m <= -30.0:
-        raise ConfigError(
-            f"--baseline-error-m {args.baseline_error_m} would make the 30 m baseline zero or "
-            "negative"
-        )
+    write = writers["stereo_ranging"].load()
     name = _output_name(Path(args.out).resolve().name, "the dataset folder's name")
-    errors = RigErrors(
-        left_tilt_bias_rad=math.radians(args.tilt_bias_deg),
-        right_tilt_bias_rad=math.radians(args.tilt_bias_deg),
-        baseline_error_m=args.baseline_error_m,
-    )
-    config = {"baseline_m": 30.0, "fx_px": 1116.0, "cx_px": 319.5}
-    table = synthetic_survey(args.rows, errors=errors, seed=args.seed, **config)
-    dataset = MeasuredDataset(
-        name=name,
-        description=(
-            f"synthetic stereo survey: {args.rows} objects at surveyed ranges of 40-200 m seen "
-            "by a 30 m baseline rig of 640 px, 32 degree cameras (0.3 px, 0.01 degree and "
-            "5 cm noise), made by dragline loop example-survey"
-        ),
-        model="stereo_ranging",
-        model_config=config,
-        conditions=(
-            Column("left_u_px", "px", "box centre column, left image"),
-            Column("right_u_px", "px", "box centre column, right image"),
-            Column("left_tilt_rad", "rad", "left tilt-sensor reading"),
-            Column("right_tilt_rad", "rad", "right tilt-sensor reading"),
-        ),
-        outcome=Column("range_m", "m", "surveyed range from the baseline mid-point"),
-        metric="rmse",
-        table=table,
-        order="time_s",
-    )
-    return write_dataset(args.out, dataset)
+    return write(args.out, name, rows=args.rows, tilt_bias_deg=args.tilt_bias_deg,
+                 baseline_error_m=args.baseline_error_m, seed=args.seed)  # fmt: skip
 
 
 def _output_name(name: str, what: str) -> str:

@@ -436,15 +436,23 @@ class _Scorer:
         return fitted, held, self.error(held), self.losses(held)
 
 
-def _step_loss(model, data, scale, effects, rule) -> Loss:
-    """The loss a step scores with: squared, or Huber at the robust scale of the residuals of
-    the step's starting model (fitted robustly, the scale re-estimated once)."""
+def _robust_loss(model, data, scale, names, rule) -> Loss:
+    """The loss of the whole loop: squared, or (``rule.loss == "huber"``) Huber's at a robust
+    scale of the noise, estimated once: sigma0 from the baseline's residuals (1.4826 MAD about
+    their median), then a Huber fit at sigma0 of the richest model the library allows (every
+    effect together, where ``combinable`` and the rows allow it) and the MAD of its residuals,
+    the smaller of the two kept (an effect the baseline lacks inflates sigma0, a poorly
+    determined rich model sigma1). Every step is scored on this one scale."""
     if rule.loss == "squared":
         return SQUARED
-    start = fit(model, data, effects, scale=scale)
-    sigma = robust_sigma(standardised(start.prediction, data.observed, scale))
-    first = fit(model, data, effects, scale=scale, loss=Loss("huber", sigma))
-    return Loss("huber", robust_sigma(standardised(first.prediction, data.observed, scale)))
+    baseline = fit(model, data, (), scale=scale)
+    sigma0 = robust_sigma(standardised(baseline.prediction, data.observed, scale))
+    richest: Effects = tuple(names)
+    if not model.combinable(richest) or len(model.free_parameters(richest)) + 2 > len(data):
+        return Loss("huber", sigma0)
+    rich = fit(model, data, richest, scale=scale, loss=Loss("huber", sigma0))
+    sigma1 = robust_sigma(standardised(rich.prediction, data.observed, scale))
+    return Loss("huber", min(sigma0, sigma1))
 
 
 # --- empirical terms for unexplained structure ----------------------------------------------
@@ -640,7 +648,7 @@ def run_loop(
                           closures=closures)  # fmt: skip
 
     current: Effects = ()
-    loss = _step_loss(model, data, scale, current, rule)
+    loss = _robust_loss(model, data, scale, names, rule)
     scorer = first_scorer = _Scorer(data, scale, loss)
     start, start_held, start_error, start_losses = scorer.evaluate(model, current)
     baseline, baseline_held, baseline_error = start, start_held, start_error
@@ -689,8 +697,6 @@ def run_loop(
         if len(chosen.effects) > 1:
             _improve_by_swaps(model, scorer, step, remaining, say)
         current = step.result.effects
-        loss = _step_loss(model, data, scale, current, rule)
-        scorer = _Scorer(data, scale, loss)
         start, start_held, start_error, start_losses = scorer.evaluate(model, current)
     final = start
     # errors before and after on one scale: the first step's loss (with Huber, each step's
@@ -710,7 +716,8 @@ def run_loop(
     outliers: list[int] = []
     if rule.loss == "huber":
         z = standardised(final.prediction, observed, scale)
-        outliers = [int(i) for i in np.flatnonzero(np.abs(z) > OUTLIER_SIGMAS * robust_sigma(z))]
+        far = np.abs(z - np.median(z)) > OUTLIER_SIGMAS * loss.sigma
+        outliers = [int(i) for i in np.flatnonzero(far)]
     return LoopResult(data, model, rule, scale, baseline, baseline_held, baseline_error, steps,
                       final, final_error, structure_before, structure_after, unexplained, noise,
                       outliers, ties=ties)  # fmt: skip

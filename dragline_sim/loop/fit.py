@@ -13,8 +13,10 @@ Fits minimise ``sum z^2``; held-out errors and AICc use the same ``z``.
 
 **Robust loss.** With ``Loss(kind="huber")`` the fit minimises Huber's loss of ``z`` with the
 threshold ``c = 1.345 sigma`` (95 % efficiency under Gaussian noise), ``sigma`` a robust scale
-of the residuals (1.4826 x their median absolute deviation) fixed by the caller, so models
-compared at one step share one loss; held-out errors and AICc use that loss too.
+of the noise (1.4826 x a median absolute deviation) fixed by the caller, so every model is
+scored with one loss. Rows are scored (held-out errors, AICc, the Wilcoxon test) by the squared
+residual capped at ``(3 sigma)^2``: a gross outlier then weighs the same in every model, where
+under Huber's linear tail a few of them would outweigh everything the other rows show.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ LOO_MAX_ROWS = 40
 FOLDS = 10
 INVALID_RESIDUAL = 1e6  # residual (in outcome units) of a row the model cannot predict
 HUBER_EFFICIENCY = 1.345  # Huber's threshold in units of sigma: 95 % efficiency at the Gaussian
+SCORE_CAP_SIGMAS = 3.0  # robust scoring: squared residuals capped at (3 sigma)^2
 MAD_TO_SIGMA = 1.4826  # sigma = 1.4826 x median absolute deviation, for Gaussian noise
 
 
@@ -55,12 +58,12 @@ class Loss:
         return HUBER_EFFICIENCY * self.sigma
 
     def per_row(self, z: np.ndarray) -> np.ndarray:
-        """Each row's loss, in outcome units squared: z^2, or Huber's 2c|z| - c^2 beyond c."""
+        """Each row's score, in outcome units squared: z^2, capped at (3 sigma)^2 when
+        robust."""
         z = np.abs(np.asarray(z, float))
         if self.kind == "squared":
             return z * z
-        c = self.threshold
-        return np.where(z <= c, z * z, 2.0 * c * z - c * c)
+        return np.minimum(z * z, (SCORE_CAP_SIGMAS * self.sigma) ** 2)
 
 
 SQUARED = Loss()
@@ -165,6 +168,9 @@ def fit(
     flat = lower == upper
     lower_, upper_ = lower.copy(), upper.copy()
     upper_[flat] = lower_[flat] + 1e-12  # a pinned parameter: least_squares needs lower < upper
+    # a robust fit starts from each start directly at its threshold: a least-squares fit first
+    # would be pulled by the outliers (to a bound, seen), and Huber's nearly-L1 loss does not
+    # climb back from there
     kwargs = {"loss": "huber", "f_scale": loss.threshold} if loss.kind == "huber" else {}
     best, best_total = None, math.inf
     for x0 in starts:

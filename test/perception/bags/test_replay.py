@@ -28,7 +28,7 @@ from dragline_perception.bags.sample import FRAME_IDS, write_sample_bag
 from dragline_perception.data.stereo_scenes import cycle_frames
 from dragline_perception.detection.config import DragNetConfig
 from dragline_perception.detection.model import build_dragnet, save_checkpoint
-from dragline_perception.pipeline import StereoFrame, StereoPipeline, StereoSettings
+from dragline_perception.pipeline import PipelineConfig, StereoFrame, StereoPipeline
 from dragline_perception.results import detection_array_record, matched_array_record
 
 FRAMES = 24  # 160x120 rgb8: about 2.8 MB, three MCAP chunks
@@ -53,7 +53,7 @@ def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _pipeline(detector: TruthDetector, matcher: str = "epipolar") -> StereoPipeline:
-    settings = StereoSettings(baseline_m=SMALL_RIG.baseline_m, matcher=matcher)
+    settings = PipelineConfig(baseline_m=SMALL_RIG.baseline_m, matcher=matcher)
     return StereoPipeline(detector, settings)
 
 

@@ -27,10 +27,12 @@ from visualization_msgs.msg import MarkerArray
 from dragline_perception.detection.detector import Detector
 from dragline_perception.node.detector import DetectorNode
 from dragline_perception.node.parameters import PARAMETERS
-from dragline_perception.pipeline import StereoFrame, StereoPipeline, StereoSettings
+from dragline_perception.pipeline import PipelineConfig, StereoFrame, StereoPipeline
 from dragline_perception.results import detection_array_record, matched_array_record
 
 TEST_PARAMETERS = {
+    "backend": "eager",  # as _replay's detector: the same floats
+    "num_threads": 1,  # the machine is shared (0 would take all cores but one)
     "score_threshold": 0.2,
     "use_camera_info": False,
     "camera_timeout_s": 0.5,
@@ -68,7 +70,7 @@ def _replay(detector: Detector, rig, matched: dict) -> tuple[dict, dict, dict]:
     stamp_ns = matched["header"]["stamp_ns"]
     pair = rig.pairs[rig.played[stamp_ns]]
     frame = StereoFrame(pair.left, pair.right, pair.left_tilt_rad, pair.right_tilt_rad, stamp_ns)
-    pipeline = StereoPipeline(detector, StereoSettings(score_threshold=0.2))
+    pipeline = StereoPipeline(detector, PipelineConfig(score_threshold=0.2))
     result = pipeline.process(frame)
     names = pipeline.class_names
     return (
@@ -250,6 +252,27 @@ def test_score_threshold_changes_at_runtime(make_detector, make_rig, helpers):
     assert not node.set_parameters([Parameter("model_path", value="/elsewhere.pt")])[0].successful
     assert node.set_parameters([Parameter("max_rate_hz", value=5.0)])[0].successful
     assert node.worker.max_rate_hz == 5.0
+
+
+def test_a_parameter_change_swaps_in_a_new_pipeline_on_the_same_network(make_detector):
+    node = make_detector()
+    before = node.pipeline
+    assert node.set_parameters([Parameter("iou_threshold", value=0.3)])[0].successful
+    after = node.pipeline
+    assert after is not before
+    assert after.config.iou_threshold == 0.3 and before.config.iou_threshold != 0.3
+    assert after.detector.model is before.detector.model  # not loaded again
+    assert node.set_parameters([Parameter("score_threshold", value=0.7)])[0].successful
+    assert node.pipeline.detector.settings.score_threshold == 0.7  # reaches post-processing
+    assert before.detector.settings.score_threshold == 0.2  # the old one is left as it was
+
+
+def test_auto_backend_is_the_fastest_measured_and_reported(make_detector):
+    node = make_detector(backend="auto")
+    snapshot = node.snapshot()
+    assert snapshot.backend in snapshot.backend_timings_ms
+    fastest = min(snapshot.backend_timings_ms, key=snapshot.backend_timings_ms.get)
+    assert snapshot.backend == fastest and snapshot.threads == 1
 
 
 def test_reliable_subscription_reports_a_best_effort_publisher(make_detector, make_rig, helpers):

@@ -28,14 +28,14 @@ from dragline_perception.bags.convert import (
 from dragline_perception.bags.reading import bag_custom_data
 from dragline_perception.bags.replay import replay
 from dragline_perception.demo import SAMPLE_BAG
-from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
+from dragline_perception.detection.detector import BUNDLED_MODEL
 from dragline_perception.node.bag_player import BagPlayer
 from dragline_perception.node.detector import DetectorNode
 from dragline_perception.node.live_messages import (
     detection_array_from_markers,
     matched_array_from_markers,
 )
-from dragline_perception.pipeline import StereoPipeline, StereoSettings
+from dragline_perception.pipeline import PipelineConfig, build_pipeline
 
 pytestmark = pytest.mark.skipif(
     not (BUNDLED_MODEL.exists() and SAMPLE_BAG.exists()), reason="bundled model or sample bag"
@@ -65,7 +65,8 @@ def baseline_m() -> float:
 def replayed(tmp_path_factory, baseline_m):
     torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("replay") / "results"
-    pipeline = StereoPipeline(Detector.from_file(), StereoSettings(baseline_m=baseline_m))
+    config = PipelineConfig(baseline_m=baseline_m, backend="eager", device="cpu", num_threads=1)
+    pipeline = build_pipeline(config)  # the builder the node runs, on the same config
     replay(SAMPLE_BAG, out, pipeline, progress=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -99,6 +100,8 @@ def published(ros_domain_id, baseline_m):
                 Parameter("image_transport", value="compressed"),
                 Parameter("baseline_m", value=baseline_m),
                 Parameter("num_threads", value=1),
+                Parameter("backend", value="eager"),
+                Parameter("device", value="cpu"),
                 Parameter("max_rate_hz", value=0.0),
             ],
         )

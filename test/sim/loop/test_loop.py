@@ -14,12 +14,12 @@ import math
 import numpy as np
 import pytest
 
+from dragline_perception.loop_models import StereoRangingModel
 from dragline_perception.ranging.rig_errors import RigErrors, synthetic_survey
 from dragline_sim.errors import ConfigError
 from dragline_sim.loop.cli import main as loop_main
 from dragline_sim.loop.dataset import Column, MeasuredDataset, load_dataset, write_dataset
 from dragline_sim.loop.decide import NONE_SUPPORTED, run_loop
-from dragline_sim.loop.models import StereoRangingModel
 
 RIG = {"baseline_m": 30.0, "fx_px": 1116.0, "cx_px": 319.5}
 CONDITIONS = tuple(

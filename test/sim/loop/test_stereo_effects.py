@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from survey_geometry import geometric_survey
 
+from dragline_perception.loop_models import StereoRangingModel
 from dragline_perception.ranging.errors import RangingError
 from dragline_perception.ranging.rig_errors import RigErrors, ranges
 from dragline_sim.errors import ConfigError
 from dragline_sim.loop.fit import fit
-from dragline_sim.loop.stereo_model import StereoRangingModel
 
 NO_NOISE = {"pixel_noise_px": 0.0, "tilt_noise_rad": 0.0, "survey_noise_m": 0.0}
 ERRORS = {  # effect: (parameter, true value)

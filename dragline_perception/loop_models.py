@@ -1,5 +1,8 @@
-"""``stereo_ranging``: the thesis's two-camera range (eq. 4.18) from box columns and tilt
-readings, with the rig errors of :mod:`dragline_perception.ranging.rig_errors` as effects.
+"""``stereo_ranging``, the loop model of the stereo rig: the thesis's two-camera range (eq. 4.18)
+from box columns and tilt readings, with the rig errors of
+:mod:`dragline_perception.ranging.rig_errors` as effects. It lives in perception (it needs the
+ranging code) and reaches ``dragline loop`` through the ``dragline.loop_models`` entry point in
+``setup.py``, so ``dragline_sim`` never imports ``dragline_perception``.
 
 Every effect's parameters map onto :class:`RigErrors` fields, so any set of effects applies
 together: ``tilt_bias`` and ``tilt_bias_difference`` add (left bias = common + d/2, right =
