@@ -3,7 +3,8 @@
 1. **Baseline**: the model with its declared parameters calibrated to all rows; its residuals
    and their structure; its held-out error (cross-validated, the dataset's metric). Rows are
    weighted by the noise scale the model declares (:meth:`LoopModel.noise_scale`), and scored
-   by least squares or, with ``DecisionRule(loss="huber")``, by Huber's robust loss.
+   by least squares or, with ``DecisionRule(loss="huber")``, fitted with Huber's loss and
+   scored by squares capped at 3 robust sigmas (:mod:`.fit`).
 2. **Forward selection**: at each step every remaining effect is added in turn to the effects
    chosen so far (all their parameters refitted jointly) and scored by held-out error and
    AICc. An effect is *supported* only if, against the model of the step before, (a) its
@@ -50,6 +51,7 @@ from dragline_sim.loop.model import Effect, Effects, LoopModel, Parameter, as_ef
 NONE_SUPPORTED = "none supported"
 TOO_FEW_ROWS = "too few rows"
 OUTLIER_SIGMAS = 3.0  # a row whose robust residual exceeds this many sigmas is listed
+SUSPECT_SIGMAS = 5.0  # least squares: rows this far from the rest's spread are pointed at
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,7 @@ class LoopResult:
     too_few_rows: bool = False
     ties: dict[str, list[Candidate]] = field(default_factory=dict)  # final effect -> mimics
     closures: list[dict] = field(default_factory=list)  # too few rows: what would close the gap
+    suspects: list[int] = field(default_factory=list)  # least squares: rows far from the rest
 
     # --- what was chosen ------------------------------------------------------------------
 
@@ -286,6 +289,12 @@ class LoopResult:
                 + "."
             )
         parts.append(self.weights_text() + ".")
+        if self.suspects:
+            parts.append(
+                f"{len(self.suspects)} row(s) lie beyond {SUSPECT_SIGMAS:g} robust sigmas of the "
+                "rest (gross outliers?); least squares let them weigh on every fit: rerun with "
+                "--robust to score them apart."
+            )
         if self.rule.loss == "huber":
             parts.append(
                 f"Robust (Huber) loss: {len(self.outliers)} row(s) rejected as outliers"
@@ -345,6 +354,7 @@ class LoopResult:
             },
             "outliers": self.outliers,
             "closing_parameters_untested": self.closures,
+            "suspected_outliers": self.suspects,
             "error_before": self.baseline_error,
             "error_after": self.error_after,
             "error_before_in_sample": self.dataset.error(self.baseline.prediction),
@@ -714,13 +724,17 @@ def run_loop(
     )
     ties = _ties(model, scorer, final, start_losses, names, rule, say)
     outliers: list[int] = []
+    suspects: list[int] = []
+    z = standardised(final.prediction, observed, scale)
     if rule.loss == "huber":
-        z = standardised(final.prediction, observed, scale)
         far = np.abs(z - np.median(z)) > OUTLIER_SIGMAS * loss.sigma
         outliers = [int(i) for i in np.flatnonzero(far)]
+    else:  # least squares: rows far out of the rest's spread are only pointed at
+        far = np.abs(z - np.median(z)) > SUSPECT_SIGMAS * robust_sigma(z)
+        suspects = [int(i) for i in np.flatnonzero(far)]
     return LoopResult(data, model, rule, scale, baseline, baseline_held, baseline_error, steps,
                       final, final_error, structure_before, structure_after, unexplained, noise,
-                      outliers, ties=ties)  # fmt: skip
+                      outliers, ties=ties, suspects=suspects)  # fmt: skip
 
 
 __all__ = [

@@ -58,10 +58,13 @@ def test_control_surveys_support_nothing_and_rarely_flag_structure() -> None:
     flagged = 0
     surveys = [{"seed": seed} for seed in range(5)] + [{"seed": 5, "outlier_fraction": 0.05}]
     for survey in surveys:
-        figures, _, _ = _loop(**survey)
+        figures, _, outliers = _loop(**survey)
         assert figures["chosen_effect"] == NONE_SUPPORTED, (survey, figures["verdict"])
         assert figures["chosen_effects"] == [] and figures["effect_status"] == {}
         flagged += bool(figures["unexplained_structure"])
+        # least squares only points at far rows, and suggests the robust loss
+        assert set(figures["suspected_outliers"]) == set(outliers)
+        assert ("--robust" in figures["verdict"]) == (len(outliers) > 0)
     assert flagged <= 1
 
 
