@@ -1,9 +1,14 @@
 """End-to-end latency and sustained pair rate of the detector node over real DDS, on this CPU.
 
-    .venv/bin/python bench/node_latency.py [--seconds 30] [--rate-hz 15] [--threads 2]
-        [--model PATH] [--max-rate-hz 15] [--width 640 --height 480]
+    .venv/bin/python bench/node_latency.py [--seconds 60] [--rate-hz 15] [--threads N]
+        [--backend auto|eager|torchscript|opencv] [--model PATH] [--max-rate-hz 15]
+        [--width 640 --height 480] [--cameras-in process|same]
 
-One process holds three things on a private DDS domain (localhost discovery): the detector
+Without ``--threads`` and ``--backend`` the node runs on its own defaults (what a user gets).
+By default the cameras and the receiver run in a second process, as camera drivers do on a
+machine (``--cameras-in same`` puts them in the node's process, sharing its interpreter).
+
+Three things on a private DDS domain (localhost discovery): the detector
 node (``DetectorNode``, configured and activated as ``main()`` does), a camera node that plays
 two ``--width`` x ``--height`` rgb8 streams at ``--rate-hz`` with tilt readings (synthetic scenes
 rendered before the clock starts; each pair is stamped when it is published), and a subscriber
@@ -24,8 +29,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -58,13 +65,20 @@ BUNDLED_CONFIG = (
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=30.0, help="measured time, s")
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured time, s")
     parser.add_argument("--warmup-s", type=float, default=3.0, help="unmeasured start, s")
     parser.add_argument("--rate-hz", type=float, default=15.0, help="camera frame rate")
     parser.add_argument("--max-rate-hz", type=float, default=15.0, help="the node's rate limit")
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
-    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="the node's num_threads (default: the node's own default)")
+    parser.add_argument("--backend", default=None,
+                        help="the node's backend (default: the node's own default)")
+    parser.add_argument("--cameras-in", choices=("process", "same"), default="process",
+                        help="cameras and receiver in a second process (default) or in this one")
+    parser.add_argument("--role", choices=("all", "cameras"), default="all",
+                        help=argparse.SUPPRESS)  # the second process
     parser.add_argument("--model", type=Path, default=None, help="DragNet checkpoint")
     parser.add_argument("--scenes", type=int, default=8, help="distinct pre-rendered pairs")
     parser.add_argument("--domain-id", type=int, default=1 + os.getpid() % 232)
@@ -154,64 +168,138 @@ def counters(node: DetectorNode) -> dict[str, int]:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    torch.set_num_threads(args.threads)
-    workdir = Path(tempfile.mkdtemp(prefix="node-latency-"))
-    path, model_name = model_path(args, workdir)
+def cameras_main(args: argparse.Namespace) -> int:
+    """The second process: cameras and receiver. Prints ``MEASURING`` when the measured window
+    starts and, at its end, one JSON line with the latencies and the pairs sent."""
     pairs = render_pairs(args)
     context = Context()
     rclpy.init(context=context, domain_id=args.domain_id)
-    overrides = {
-        "model_path": str(path),
-        "max_rate_hz": args.max_rate_hz,
-        "use_camera_info": False,
-        "num_threads": args.threads,
-    }
-    detector = DetectorNode(
-        context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
-    )
-    if not detector.autostart():
-        print("the detector did not activate", file=sys.stderr)
-        return 1
     camera, receiver = Camera(context, pairs, args.rate_hz), Receiver(context)
     executor = SingleThreadedExecutor(context=context)
-    for node in (detector, camera.node, receiver.node):
+    for node in (camera.node, receiver.node):
         executor.add_node(node)
     try:
         start = time.monotonic()
         while time.monotonic() - start < args.warmup_s:
             executor.spin_once(timeout_sec=0.01)
-        before, sent_before = counters(detector), camera.sent
+        sent_before = camera.sent
         receiver.measuring = True
+        print("MEASURING", flush=True)
+        measure_start = time.monotonic()
+        while time.monotonic() - measure_start < args.seconds:
+            executor.spin_once(timeout_sec=0.005)
+        elapsed = time.monotonic() - measure_start
+        receiver.measuring = False
+        print(json.dumps({"latencies_ms": receiver.latencies_ms,
+                          "sent": camera.sent - sent_before, "elapsed": elapsed}), flush=True)
+    finally:
+        for node in (camera.node, receiver.node):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown(timeout_sec=2.0)
+        context.try_shutdown()
+    return 0
+
+
+def _detector(args, context, path) -> DetectorNode:
+    overrides = {"model_path": str(path), "max_rate_hz": args.max_rate_hz, "use_camera_info": False}
+    if args.threads is not None:
+        overrides["num_threads"] = args.threads
+    if args.backend is not None:
+        overrides["backend"] = args.backend
+    return DetectorNode(
+        context=context, parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()]
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.role == "cameras":
+        return cameras_main(args)
+    workdir = Path(tempfile.mkdtemp(prefix="node-latency-"))
+    path, model_name = model_path(args, workdir)
+    separate = args.cameras_in == "process"
+    pairs = None if separate else render_pairs(args)
+    context = Context()
+    rclpy.init(context=context, domain_id=args.domain_id)
+    detector = _detector(args, context, path)
+    if not detector.autostart():
+        print("the detector did not activate", file=sys.stderr)
+        return 1
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(detector)
+    child = None
+    lines: list[str] = []
+    if separate:
+        child = subprocess.Popen(
+            [sys.executable, __file__, "--role", "cameras", *(argv or sys.argv[1:]),
+             "--domain-id", str(args.domain_id)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        reader = threading.Thread(target=lambda: lines.extend(child.stdout), daemon=True)
+        reader.start()
+    else:
+        camera, receiver = Camera(context, pairs, args.rate_hz), Receiver(context)
+        executor.add_node(camera.node)
+        executor.add_node(receiver.node)
+    try:
+        start = time.monotonic()
+        if separate:  # the cameras render their scenes, then warm up: wait for their signal
+            while "MEASURING\n" not in lines:
+                executor.spin_once(timeout_sec=0.01)
+                if child.poll() is not None:
+                    print("the camera process ended early", file=sys.stderr)
+                    return 1
+        else:
+            while time.monotonic() - start < args.warmup_s:
+                executor.spin_once(timeout_sec=0.01)
+            sent_before = camera.sent
+            receiver.measuring = True
+        before = counters(detector)
         measure_start = time.monotonic()
         next_report = measure_start + 1.0
         while (now := time.monotonic()) - measure_start < args.seconds:
             executor.spin_once(timeout_sec=0.005)
             if now >= next_report:
                 next_report += 1.0
-                lat = receiver.latencies_ms
                 c = counters(detector)
                 print(
-                    f"t={now - measure_start:5.1f} s  matched={len(lat)}  "
-                    f"p50={np.percentile(lat, 50) if lat else float('nan'):.1f} ms  "
+                    f"t={now - measure_start:5.1f} s  "
+                    f"processed={c['pairs_processed'] - before['pairs_processed']}  "
                     f"dropped={c['dropped_pairs'] - before['dropped_pairs']}",
                     flush=True,
                 )
-        elapsed = time.monotonic() - measure_start
-        receiver.measuring = False
-        after, sent = counters(detector), camera.sent - sent_before
-        processing = detector.snapshot().processing_ms  # the last 200 pairs
+        after = counters(detector)
+        if separate:
+            while child.poll() is None or len(lines) < 2:  # the child's JSON line
+                executor.spin_once(timeout_sec=0.01)
+                if child.poll() is not None and len(lines) < 2:
+                    time.sleep(0.1)
+                    if len(lines) < 2:
+                        break
+            report = json.loads(lines[-1])
+            latencies, sent, elapsed = report["latencies_ms"], report["sent"], report["elapsed"]
+        else:
+            elapsed = time.monotonic() - measure_start
+            receiver.measuring = False
+            latencies, sent = receiver.latencies_ms, camera.sent - sent_before
+        snapshot = detector.snapshot()
+        processing = snapshot.processing_ms  # the last 200 pairs
+        backend = {"backend": getattr(snapshot, "backend", None),
+                   "threads": getattr(snapshot, "threads", None),
+                   "timings_ms": getattr(snapshot, "backend_timings_ms", None)}  # fmt: skip
     finally:
-        for node in (detector, camera.node, receiver.node):
+        for node in executor.get_nodes():
             executor.remove_node(node)
             node.destroy_node()
         executor.shutdown(timeout_sec=2.0)
         context.try_shutdown()
-    lat = np.array(receiver.latencies_ms) if receiver.latencies_ms else np.array([np.nan])
+        if child is not None and child.poll() is None:
+            child.terminate()
+    lat = np.array(latencies) if latencies else np.array([np.nan])
     snapshot_delta = {k: after[k] - before[k] for k in after}
     result = {
-        "pair_rate_hz": round(len(receiver.latencies_ms) / elapsed, 2),
+        "pair_rate_hz": round(len(latencies) / elapsed, 2),
         "p50_ms": round(float(np.percentile(lat, 50)), 1),
         "p99_ms": round(float(np.percentile(lat, 99)), 1),
         "max_ms": round(float(np.max(lat)), 1),
@@ -226,7 +314,10 @@ def main(argv: list[str] | None = None) -> int:
         "rate_hz": args.rate_hz,
         "max_rate_hz": args.max_rate_hz,
         "size": [args.width, args.height],
-        "threads": args.threads,
+        "threads": backend["threads"],
+        "backend": backend["backend"],
+        "backend_timings_ms": backend["timings_ms"],
+        "cameras_in": args.cameras_in,
         "model": model_name,
     }
     print(json.dumps(result))

@@ -39,8 +39,13 @@ class DragNetConfig:
         classification_weight: Table 4.3: 1.0.
         negatives_per_positive, min_negatives: hard-negative mining (SSD: 3 per positive).
         nms_iou_threshold: 0.6 (Table 4.3).
-        score_threshold: lowest score kept by post-processing. Table 4.3 has 1e-8, which
-            keeps every anchor; 0.01 here (a detection below 1 % is never used).
+        score_threshold: the detector's default post-processing threshold: a detection is
+            kept when its score is ``>=`` this (the one convention everywhere:
+            :class:`~dragline_perception.detection.postprocess.PostprocessSettings`,
+            ``ImageDetections.above``, the evaluation). Table 4.3 has 1e-8, which keeps every
+            anchor; 0.01 here, the floor evaluation sweeps from. An operating threshold (the
+            node's or replay's ``score_threshold``) is passed to post-processing with
+            ``PostprocessSettings.at(threshold)``.
         max_detections, max_detections_per_class: 100, 100 (Table 4.3).
     """
 

@@ -42,15 +42,20 @@ THESIS_FIGURES = {
 OPERATING_POINTS = (0.05, 0.1, 0.2, 0.3, 0.5)
 #: the thesis's safety threshold on the detection rate (Table 4.5)
 SAFETY_DETECTION_RATE = 0.99
-#: score thresholds searched for the safety operating point, 0.01 apart
-SAFETY_THRESHOLD_GRID = tuple(round(0.01 * k, 2) for k in range(1, 51))
+#: score thresholds searched for the safety operating point: 0.001 apart below 0.05 (where
+#: calibrated scores put it), 0.01 apart from 0.05 to 0.5
+SAFETY_THRESHOLD_GRID = (
+    *(round(0.001 * k, 3) for k in range(1, 50)),
+    *(round(0.01 * k, 2) for k in range(5, 51)),
+)
 
 
 def operating_point(
     truth, detections, score_threshold: float, iou_threshold: float = 0.5,
     count_difficult: bool = False, class_names=None,
 ) -> dict:
-    """Detection rate, mean class accuracy, mean precision and mean recall at one threshold."""
+    """Detection rate, mean class accuracy, mean precision and mean recall at one threshold,
+    and per class (``by_class``: objects, detection rate as any class, precision)."""
     from dragline_perception.evaluation._common import plain
     from dragline_perception.evaluation.metrics import confusion_matrix
 
@@ -66,6 +71,15 @@ def operating_point(
         "mean_class_accuracy": plain(result.mean_class_accuracy),
         "precision": plain(result.mean_precision),
         "recall": plain(result.mean_recall),
+        "by_class": {
+            name: {
+                "objects": int(result.num_ground_truth[index]),
+                "detection_rate": plain(result.class_detection_rate[index]),
+                "precision": plain(result.precision[index]),
+            }
+            for index, name in enumerate(result.class_names)
+            if result.present[index]
+        },
     }  # fmt: skip
 
 
@@ -130,8 +144,11 @@ def voc_folder_samples(folder: str | Path) -> list[tuple[np.ndarray, ImageAnnota
     return [(read_rgb(path), a) for a, path in voc_folder_items(Path(folder))]
 
 
-def detect_all(detector, samples, batch_size: int = 8, progress: bool = True) -> list:
-    """The detector's detections of every sample's image, in batches."""
+def detect_all(
+    detector, samples, batch_size: int = 8, progress: bool = True, settings=None
+) -> list:
+    """The detector's detections of every sample's image, in batches (post-processed with
+    ``settings``, a :class:`PostprocessSettings`, when given; else the detector's own)."""
     from tqdm import tqdm
 
     detections = []
@@ -139,7 +156,9 @@ def detect_all(detector, samples, batch_size: int = 8, progress: bool = True) ->
         range(0, len(samples), batch_size), desc="evaluate", unit="batch", disable=not progress
     ):
         images = [image for image, _ in samples[first : first + batch_size]]
-        detections.extend(detector.detect(images))
+        detections.extend(
+            detector.detect(images) if settings is None else detector.detect(images, settings)
+        )
     return detections
 
 
@@ -153,11 +172,14 @@ def evaluate_detector(
     batch_size: int = 8,
     progress: bool = True,
     extra_thresholds: Sequence[float] = (),
+    settings=None,
 ) -> dict:
     """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``.
 
     ``operating_points`` holds the figures at :data:`OPERATING_POINTS` and at each of
-    ``extra_thresholds`` (e.g. a safety threshold chosen on other scenes).
+    ``extra_thresholds`` (e.g. a safety threshold chosen on other scenes). ``settings``: the
+    :class:`PostprocessSettings` to detect with (the detector's own when None); its
+    ``score_threshold`` must not exceed the lowest threshold reported.
     """
     from dragline_perception.evaluation._common import plain
     from dragline_perception.evaluation.metrics import (
@@ -169,7 +191,7 @@ def evaluate_detector(
 
     truth = [annotation for _, annotation in samples]
     started = time.perf_counter()
-    detections = detect_all(detector, samples, batch_size, progress)
+    detections = detect_all(detector, samples, batch_size, progress, settings)
     seconds = time.perf_counter() - started
     names = tuple(detector.class_names)
     mean_ap = voc_map(truth, detections, iou_threshold, class_names=names)

@@ -134,7 +134,55 @@ def _safety(metrics: dict) -> list[str]:
         f"mean recall {pct(test['recall'])}. Run the node with `score_threshold` "
         f"{safety['score_threshold']:g} where a missed object costs more than a false one.",
         "",
+        *_calibrated_safety(metrics),
     ]
+
+
+def _calibrated_safety(metrics: dict) -> list[str]:
+    """The safety operating point with per-class calibrated scores, and both points by class."""
+    pct = lambda v: "-" if v is None else f"{100 * v:.2f} %"  # noqa: E731
+    old = metrics["safety_operating_point"]
+    new = metrics.get("calibrated_safety_operating_point")
+    if new is None:
+        return []
+    if new["score_threshold"] is None:
+        return [
+            "With calibrated scores no threshold reaches the safety rate on the validation "
+            "scenes.",
+            "",
+        ]
+    test = new["test"]
+    lines = [
+        f"**Calibrated safety operating point: calibrated score threshold "
+        f"{new['score_threshold']:g}.** Scores calibrated per class (Platt scaling, "
+        "`sigmoid(slope[c] * logit + intercept[c])`, fitted on the same validation scenes to "
+        "the chance that a detection is a true positive of its class; "
+        "`PostprocessSettings.calibration`, parameters in `model_card.json` under "
+        "`held_out.calibrated_safety_operating_point.calibration`), then the same rule "
+        f"({pct(new['validation_detection_rate'])} on the validation scenes). On the test set: "
+        f"detection rate {pct(test['detection_rate'])} (lower 95 % bound "
+        f"{pct(new['test_detection_rate_lower_bound'])}), mean precision "
+        f"{pct(test['precision'])}, mean recall {pct(test['recall'])} (uncalibrated point: "
+        f"{pct(old['test']['detection_rate'])}, lower bound "
+        f"{pct(old.get('test_detection_rate_lower_bound'))}, precision "
+        f"{pct(old['test']['precision'])}).",
+        "",
+        "Both safety operating points on the test set, by class (detection rate as any class; "
+        "precision of the class's detections):",
+        "",
+        f"| class | objects | detection rate @ {old['score_threshold']:g} | precision @ "
+        f"{old['score_threshold']:g} | detection rate @ calibrated {new['score_threshold']:g} "
+        f"| precision @ calibrated {new['score_threshold']:g} |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, row in old["test"]["by_class"].items():
+        cal = test["by_class"][name]
+        lines.append(
+            f"| {name} | {row['objects']} | {pct(row['detection_rate'])} | "
+            f"{pct(row['precision'])} | {pct(cal['detection_rate'])} | "
+            f"{pct(cal['precision'])} |"
+        )
+    return [*lines, ""]
 
 
 def write_model_card(
@@ -262,10 +310,14 @@ def write_model_card(
 def main(argv=None) -> int:
     """Re-evaluate a model on the held-out scenes (and the video protocol) and write its card."""
     import argparse
+    from dataclasses import replace
 
     from dragline_perception.detection.detector import BUNDLED_MODEL, Detector
+    from dragline_perception.detection.postprocess import ScoreCalibration
+    from dragline_perception.evaluation.calibration import fit_platt, true_positive_flags
     from dragline_perception.training.evaluate import (
         detect_all,
+        detection_rate_lower_bound,
         evaluate_detector,
         held_out_scenes,
         operating_point,
@@ -302,23 +354,64 @@ def main(argv=None) -> int:
     threshold = safety_threshold(
         validation_truth, validation_detections, confidence=SAFETY_CONFIDENCE
     )
+    test_scenes = held_out_scenes(args.count)
     metrics = evaluate_detector(
-        detector, held_out_scenes(args.count), args.eval_dir, args.score_threshold,
+        detector, test_scenes, args.eval_dir, args.score_threshold,
         progress=False, extra_thresholds=() if threshold is None else (threshold,),
     )  # fmt: skip
-    metrics["safety_operating_point"] = {
-        "score_threshold": threshold,
-        "validation_images": len(validation),
-        "confidence": SAFETY_CONFIDENCE,
-        "validation_scenes": f"held-out stream, seed {VALIDATION_SEED}",
-        "validation_detection_rate": None
-        if threshold is None
-        else operating_point(validation_truth, validation_detections, threshold)[
-            "detection_rate"
-        ],
-        "test": None
-        if threshold is None
-        else next(p for p in metrics["operating_points"] if p["score_threshold"] == threshold),
+
+    def lower_bound(point):
+        return detection_rate_lower_bound(
+            point["objects"] - point["undetected"], point["objects"], SAFETY_CONFIDENCE
+        )
+
+    def safety_point(chosen, truth, detections, points):
+        test = None if chosen is None else next(
+            p for p in points if p["score_threshold"] == chosen
+        )  # fmt: skip
+        return {
+            "score_threshold": chosen,
+            "validation_images": len(validation),
+            "confidence": SAFETY_CONFIDENCE,
+            "validation_scenes": f"held-out stream, seed {VALIDATION_SEED}",
+            "validation_detection_rate": None
+            if chosen is None
+            else operating_point(truth, detections, chosen)["detection_rate"],
+            "test": test,
+            "test_detection_rate_lower_bound": None if test is None else lower_bound(test),
+        }
+
+    metrics["safety_operating_point"] = safety_point(
+        threshold, validation_truth, validation_detections, metrics["operating_points"]
+    )
+    # calibrated scores: fitted on the validation detections, then the same rule
+    slopes, intercepts = fit_platt(
+        validation_detections,
+        true_positive_flags(validation_truth, validation_detections),
+        len(detector.class_names),
+    )
+    calibrated = replace(
+        detector.settings,
+        calibration=ScoreCalibration(slopes, intercepts),
+        score_threshold=min(SAFETY_THRESHOLD_GRID),
+    )
+    calibrated_validation = detect_all(detector, validation, progress=False, settings=calibrated)
+    calibrated_threshold = safety_threshold(
+        validation_truth, calibrated_validation, confidence=SAFETY_CONFIDENCE
+    )
+    calibrated_test = evaluate_detector(
+        detector, test_scenes, None, args.score_threshold, progress=False, settings=calibrated,
+        extra_thresholds=() if calibrated_threshold is None else (calibrated_threshold,),
+    )  # fmt: skip
+    metrics["calibrated_safety_operating_point"] = {
+        **safety_point(
+            calibrated_threshold,
+            validation_truth,
+            calibrated_validation,
+            calibrated_test["operating_points"],
+        ),
+        "calibration": calibrated.calibration.to_dict(),
+        "post_processing_score_threshold": calibrated.score_threshold,
     }
     video = video_protocol(detector, score_threshold=args.score_threshold, progress=False)
     write_text(Path(args.eval_dir, "video.json"), json.dumps(video, indent=2) + "\n")
