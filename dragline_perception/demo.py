@@ -20,24 +20,28 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dragline_perception.core.boxes import pairwise_iou
+
+if TYPE_CHECKING:
+    from dragline_perception.results import MatchedObject, MatchedObjectArray
 
 __all__ = ["SAMPLE_BAG", "main", "stereo_demo"]
 
 SAMPLE_BAG = Path(__file__).resolve().parent / "sample_data" / "stereo_cycle"
 
 
-def true_range(truth_frame: dict, obj: dict, width: int, height: int) -> float | None:
+def true_range(truth_frame: dict, obj: MatchedObject, width: int, height: int) -> float | None:
     """The true range of the ground-truth object a matched object's left box overlaps most."""
-    box = [obj["left"]["xmin"] * width, obj["left"]["ymin"] * height,
-           obj["left"]["xmax"] * width, obj["left"]["ymax"] * height]
+    left = obj.left
+    box = [left.xmin * width, left.ymin * height, left.xmax * width, left.ymax * height]
     best, best_iou = None, 0.5
     for candidate in truth_frame["objects"]:
         view = candidate.get("left")
-        if view is None or candidate["class_id"] != obj["class_id"]:
+        if view is None or candidate["class_id"] != obj.class_id:
             continue
         overlap = pairwise_iou(np.array([box]), np.array([view["visible_box"]]))[0, 0]
         if overlap >= best_iou:
@@ -67,7 +71,7 @@ def stereo_demo(bag: Path = SAMPLE_BAG, rate: float = 1.0, matcher: str = "epipo
     compressed = truth["bag"]["images"] != "raw"
     context = Context()
     rclpy.init(context=context)
-    received: list[dict] = []
+    received: list[MatchedObjectArray] = []
     executor = MultiThreadedExecutor(num_threads=3, context=context)
     nodes = []
     try:
@@ -108,10 +112,10 @@ def stereo_demo(bag: Path = SAMPLE_BAG, rate: float = 1.0, matcher: str = "epipo
         context.try_shutdown()
     rows = []
     for array in received:
-        frame = frames.get(array["header"]["stamp_ns"])
-        for obj in array["objects"]:
+        frame = frames.get(array.header.stamp_ns)
+        for obj in array.objects:
             true = true_range(frame, obj, width, height) if frame else None
-            rows.append((frame["phase"] if frame else "?", obj["label"], obj["range_m"], true))
+            rows.append((frame["phase"] if frame else "?", obj.label, obj.range_m, true))
     errors = [
         abs(measured - true) / true * 100
         for _, _, measured, true in rows

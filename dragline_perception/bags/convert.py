@@ -12,16 +12,17 @@ Inputs (what a stereo bag carries, see ``docs/sample_bag.md``):
   (the node's default), or ``sensor_msgs/msg/JointState`` with ``position[0]``.
 
 Outputs: ``DetectionArray`` and ``MatchedObjectArray`` messages of the package's typestore
-(:func:`dragline_perception.interfaces.register`) from :mod:`dragline_perception.results`
-records, and back. Reading back works on any object with the fields as attributes, so it also
+(:func:`dragline_perception.interfaces.register`) from the :mod:`dragline_perception.results`
+dataclasses, and back. Reading back works on any object with the fields as attributes, so it also
 takes ``mcap_ros2``'s decoded messages. Stamps are integer nanoseconds.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
@@ -37,6 +38,13 @@ from dragline_perception.images import (
 )
 from dragline_perception.ranging.camera import PinholeIntrinsics
 from dragline_perception.ranging.errors import RangingError
+from dragline_perception.results import (
+    Detection,
+    DetectionArray,
+    Header,
+    MatchedObject,
+    MatchedObjectArray,
+)
 
 __all__ = [
     "IMAGE_ENCODINGS",
@@ -62,7 +70,7 @@ IMAGE_ENCODINGS: dict[str, int] = ENCODINGS
 _NS = 1_000_000_000
 _FLOAT32_DETECTION = ("score", "xmin", "ymin", "xmax", "ymax")
 
-Record = dict[str, Any]
+ResultArray = TypeVar("ResultArray", DetectionArray, MatchedObjectArray)
 
 
 def stamp_ns(stamp: Any) -> int:
@@ -195,98 +203,102 @@ def tilt_from_message(msg: Any, msgtype: str) -> float:
     return values[0]
 
 
-def _detection(typestore: Typestore, record: Record) -> Any:
-    return typestore.types["dragline_perception/msg/Detection"](**record)
+def _detection(typestore: Typestore, detection: Detection) -> Any:
+    return typestore.types["dragline_perception/msg/Detection"](**detection.as_record())
 
 
-def detection_array_message(typestore: Typestore, record: Record) -> Any:
-    """``dragline_perception/msg/DetectionArray`` of a :func:`detection_array_record`."""
-    head = record["header"]
+def detection_array_message(typestore: Typestore, array: DetectionArray) -> Any:
+    """``dragline_perception/msg/DetectionArray`` of a :class:`DetectionArray`."""
+    head = array.header
     return typestore.types["dragline_perception/msg/DetectionArray"](
-        header=header_message(typestore, head["stamp_ns"], head["frame_id"]),
-        camera=record["camera"],
-        detections=[_detection(typestore, d) for d in record["detections"]],
+        header=header_message(typestore, head.stamp_ns, head.frame_id),
+        camera=array.camera,
+        detections=[_detection(typestore, d) for d in array.detections],
     )
 
 
-def matched_array_message(typestore: Typestore, record: Record) -> Any:
-    """``dragline_perception/msg/MatchedObjectArray`` of a :func:`matched_array_record`."""
-    head = record["header"]
+def matched_array_message(typestore: Typestore, array: MatchedObjectArray) -> Any:
+    """``dragline_perception/msg/MatchedObjectArray`` of a :class:`MatchedObjectArray`."""
+    head = array.header
     matched = typestore.types["dragline_perception/msg/MatchedObject"]
     objects = [
         matched(
-            **{k: v for k, v in obj.items() if k not in ("left", "right")},
-            left=_detection(typestore, obj["left"]),
-            right=_detection(typestore, obj["right"]),
+            **{
+                f.name: getattr(obj, f.name)
+                for f in dataclasses.fields(obj)
+                if f.name not in ("left", "right")
+            },
+            left=_detection(typestore, obj.left),
+            right=_detection(typestore, obj.right),
         )
-        for obj in record["objects"]
+        for obj in array.objects
     ]
     return typestore.types["dragline_perception/msg/MatchedObjectArray"](
-        header=header_message(typestore, head["stamp_ns"], head["frame_id"]), objects=objects
+        header=header_message(typestore, head.stamp_ns, head.frame_id), objects=objects
     )
 
 
-def _header_record(msg: Any) -> Record:
-    return {"stamp_ns": stamp_ns(msg.header.stamp), "frame_id": str(msg.header.frame_id)}
+def _header(msg: Any) -> Header:
+    return Header(stamp_ns(msg.header.stamp), str(msg.header.frame_id))
 
 
-def _detection_record(msg: Any) -> Record:
-    return {
-        "class_id": int(msg.class_id),
-        "label": str(msg.label),
-        **{name: float(getattr(msg, name)) for name in _FLOAT32_DETECTION},
-    }
+def _detection_of(msg: Any) -> Detection:
+    return Detection(
+        int(msg.class_id),
+        str(msg.label),
+        *(float(getattr(msg, name)) for name in _FLOAT32_DETECTION),
+    )
 
 
-def detection_array_from_message(msg: Any) -> Record:
-    """A decoded DetectionArray (rosbags or mcap_ros2) -> record."""
-    return {
-        "header": _header_record(msg),
-        "camera": str(msg.camera),
-        "detections": [_detection_record(d) for d in msg.detections],
-    }
+def detection_array_from_message(msg: Any) -> DetectionArray:
+    """A decoded DetectionArray (rosbags or mcap_ros2) -> :class:`DetectionArray`."""
+    return DetectionArray(
+        _header(msg), str(msg.camera), tuple(_detection_of(d) for d in msg.detections)
+    )
 
 
-def matched_array_from_message(msg: Any) -> Record:
-    """A decoded MatchedObjectArray (rosbags or mcap_ros2) -> record."""
-    floats = ("left_angle_rad", "right_angle_rad", "range_m", "range_sigma_m")
-    objects = [
-        {
-            "class_id": int(obj.class_id),
-            "label": str(obj.label),
-            "left": _detection_record(obj.left),
-            "right": _detection_record(obj.right),
-            "iou": float(obj.iou),
-            **{name: float(getattr(obj, name)) for name in floats},
-            "perpendicular_distance_m": float(obj.perpendicular_distance_m),
-        }
+def matched_array_from_message(msg: Any) -> MatchedObjectArray:
+    """A decoded MatchedObjectArray (rosbags or mcap_ros2) -> :class:`MatchedObjectArray`."""
+    objects = tuple(
+        MatchedObject(
+            class_id=int(obj.class_id),
+            label=str(obj.label),
+            left=_detection_of(obj.left),
+            right=_detection_of(obj.right),
+            iou=float(obj.iou),
+            left_angle_rad=float(obj.left_angle_rad),
+            right_angle_rad=float(obj.right_angle_rad),
+            range_m=float(obj.range_m),
+            range_sigma_m=float(obj.range_sigma_m),
+            perpendicular_distance_m=float(obj.perpendicular_distance_m),
+        )
         for obj in msg.objects
-    ]
-    return {"header": _header_record(msg), "objects": objects}
+    )
+    return MatchedObjectArray(_header(msg), objects)
 
 
 def _f32(value: float) -> float:
     return float(np.float32(value))
 
 
-def as_stored(record: Record) -> Record:
-    """A record with its ``float32`` fields rounded as a message stores them (score, box, IoU),
-    so a record compares equal to the same record read back from a bag."""
+def _stored_detection(d: Detection) -> Detection:
+    return dataclasses.replace(d, **{name: _f32(getattr(d, name)) for name in _FLOAT32_DETECTION})
 
-    def detection(d: Record) -> Record:
-        return {**d, **{name: _f32(d[name]) for name in _FLOAT32_DETECTION}}
 
-    if "detections" in record:
-        return {**record, "detections": [detection(d) for d in record["detections"]]}
-    return {
-        **record,
-        "objects": [
-            {
-                **obj,
-                "left": detection(obj["left"]),
-                "right": detection(obj["right"]),
-                "iou": _f32(obj["iou"]),
-            }
-            for obj in record["objects"]
-        ],
-    }
+def as_stored(array: ResultArray) -> ResultArray:
+    """An array with its ``float32`` fields rounded as a message stores them (score, box, IoU),
+    so a result compares equal to the same result read back from a bag."""
+    if isinstance(array, DetectionArray):
+        return dataclasses.replace(
+            array, detections=tuple(_stored_detection(d) for d in array.detections)
+        )
+    objects = tuple(
+        dataclasses.replace(
+            obj,
+            left=_stored_detection(obj.left),
+            right=_stored_detection(obj.right),
+            iou=_f32(obj.iou),
+        )
+        for obj in array.objects
+    )
+    return dataclasses.replace(array, objects=objects)

@@ -10,8 +10,8 @@ attaches tilts and intrinsics as the node does (:mod:`.frames`), runs
 * ``/dragline/matched_objects`` (``dragline_perception/msg/MatchedObjectArray``): stamp of the
   left image (the pair's), frame id ``frame_id`` (the stereo rig's).
 
-Each message's log time is its header stamp. Messages are built from
-:mod:`dragline_perception.results` records (:func:`pair_records`), the records the node
+Each message's log time is its header stamp. Messages are built from the
+:mod:`dragline_perception.results` dataclasses (:func:`pair_records`), the results the node
 publishes for the same pair. Images are decoded by the node's decoder
 (:func:`dragline_perception.images.decode_image`). Bad frames (unknown encoding, wrong size, a
 compressed image that is empty or does not decode) and bad tilts are skipped and counted by
@@ -52,7 +52,7 @@ from dragline_perception.bags.reading import BASELINE_KEY, BagMessage, BagReader
 from dragline_perception.config import BACKENDS, DEVICES, MATCHERS, PipelineConfig
 from dragline_perception.images import COMPRESSED_TYPE, IMAGE_TYPE, ImageError, decode_image
 from dragline_perception.pipeline import StereoPipeline, StereoResult, build_pipeline
-from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_perception.results import DetectionArray, MatchedObjectArray
 from dragline_sim.files import fsync_folder
 
 __all__ = [
@@ -73,7 +73,9 @@ OUTPUT_TOPICS = {
 }
 RIG_FRAME_ID = "stereo_rig"
 
-Record = dict[str, Any]
+#: One pair's results by key of :data:`OUTPUT_TOPICS`: ``left`` and ``right``
+#: :class:`DetectionArray`, ``matched`` :class:`MatchedObjectArray`.
+PairRecords = dict[str, DetectionArray | MatchedObjectArray]
 
 
 @dataclass
@@ -138,15 +140,15 @@ def output_folder(output: str | Path) -> Path:
 
 def pair_records(
     pair: FramePair, result: StereoResult, class_names: Sequence[str], frame_id: str = RIG_FRAME_ID
-) -> dict[str, Record]:
-    """``{"left", "right", "matched"}`` records of one processed pair, as replay writes them."""
+) -> PairRecords:
+    """``{"left", "right", "matched"}`` results of one processed pair, as replay writes them."""
     frame = pair.frame
     return {
-        "left": detection_array_record(
+        "left": DetectionArray.from_detections(
             result.left, result.left_size, "left", frame.stamp_ns, pair.left_frame_id, class_names
         ),
-        "matched": matched_array_record(result, frame_id, class_names),
-        "right": detection_array_record(
+        "matched": MatchedObjectArray.from_result(result, frame_id, class_names),
+        "right": DetectionArray.from_detections(
             result.right,
             result.right_size,
             "right",
@@ -247,24 +249,25 @@ class _Output:
             for key, (topic, msgtype) in OUTPUT_TOPICS.items()
         }
 
-    def write(self, records: dict[str, Record]) -> None:
+    def write(self, records: PairRecords) -> None:
         for key, connection in self.connections.items():
-            record = records[key]
-            build = (
-                convert.matched_array_message if key == "matched"
-                else convert.detection_array_message
+            array = records[key]
+            msg = (
+                convert.matched_array_message(self.typestore, array)
+                if isinstance(array, MatchedObjectArray)
+                else convert.detection_array_message(self.typestore, array)
             )
-            data = self.typestore.serialize_cdr(build(self.typestore, record), connection.msgtype)
-            self.writer.write(connection, record["header"]["stamp_ns"], data)
+            data = self.typestore.serialize_cdr(msg, connection.msgtype)
+            self.writer.write(connection, array.header.stamp_ns, data)
 
 
-def kept_pairs(output_mcap: Path) -> list[dict[str, Record]]:
+def kept_pairs(output_mcap: Path) -> list[PairRecords]:
     """The complete pairs of a results MCAP, in the order written: each pair's ``left``,
-    ``matched`` and ``right`` records. Read in file order with :class:`BagReader`, so a file
+    ``matched`` and ``right`` results. Read in file order with :class:`BagReader`, so a file
     cut short (a killed replay) gives the complete pairs before the cut; a pair missing one of
     its messages, and everything after it, is left out."""
     by_topic = {topic: key for key, (topic, _) in OUTPUT_TOPICS.items()}
-    records: list[tuple[str, Record]] = []
+    records: list[tuple[str, DetectionArray | MatchedObjectArray]] = []
     with BagReader(output_mcap) as reader:
         try:
             for message in reader.messages(list(by_topic)):
@@ -282,7 +285,7 @@ def kept_pairs(output_mcap: Path) -> list[dict[str, Record]]:
         if [key for key, _ in triple] != list(OUTPUT_TOPICS):
             break
         pair = dict(triple)
-        if pair["left"]["header"]["stamp_ns"] != pair["matched"]["header"]["stamp_ns"]:
+        if pair["left"].header.stamp_ns != pair["matched"].header.stamp_ns:
             break
         pairs.append(pair)
     return pairs
@@ -408,7 +411,7 @@ def _run(
     pairs: StereoPairs,
     pipeline: StereoPipeline,
     out: _Output,
-    kept: list[dict[str, Record]],
+    kept: list[PairRecords],
     summary: ReplaySummary,
     rejected: Counter[str],
     frame_id: str,
@@ -418,7 +421,7 @@ def _run(
     """Every pair after the kept ones through the pipeline into ``out``."""
     for index, pair in enumerate(pairs):
         if index < len(kept):  # done before: check it is the same pair, and skip it
-            done = kept[index]["left"]["header"]["stamp_ns"]
+            done = kept[index]["left"].header.stamp_ns
             if pair.frame.stamp_ns != done:
                 raise BagError(
                     f"cannot resume: pair {index + 1} of the input is stamped "
@@ -472,15 +475,15 @@ def _stopped_error(
     return error
 
 
-def _count_records(summary: ReplaySummary, records: dict[str, Record]) -> None:
-    """Count a pair kept from an earlier run, from its records."""
+def _count_records(summary: ReplaySummary, records: PairRecords) -> None:
+    """Count a pair kept from an earlier run, from its results."""
+    left, right, matched = records["left"], records["right"], records["matched"]
     summary.pairs += 1
-    summary.detections_left += len(records["left"]["detections"])
-    summary.detections_right += len(records["right"]["detections"])
-    summary.matches += len(records["matched"]["objects"])
-    summary.ranged += sum(1 for obj in records["matched"]["objects"]
-                          if math.isfinite(obj["range_m"]))
-    summary.last_stamp_ns = records["left"]["header"]["stamp_ns"]
+    summary.detections_left += len(left.detections)
+    summary.detections_right += len(right.detections)
+    summary.matches += len(matched.objects)
+    summary.ranged += sum(1 for obj in matched.objects if math.isfinite(obj.range_m))
+    summary.last_stamp_ns = left.header.stamp_ns
 
 
 def _count(summary: ReplaySummary, result: StereoResult, rejected: Counter[str]) -> None:

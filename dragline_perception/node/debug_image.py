@@ -1,6 +1,6 @@
 """The node's annotated debug image: left and right frames side by side, boxes and ranges drawn.
 
-Drawn from the result records (:mod:`dragline_perception.results`), so it shows exactly what
+Drawn from the results (:mod:`dragline_perception.results`), so it shows exactly what
 the node published. Boxes are in normalized coordinates, scaled here to each image's pixels;
 a matched object's box gets ``label range m`` (or ``label no range``), the others
 ``label score``. A missing camera (single-camera mode) is a black panel of the other's size.
@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import colorsys
 import math
-from typing import Any
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
 
-__all__ = ["draw_detections", "render_debug_image"]
+from dragline_perception.results import Detection, DetectionArray, MatchedObjectArray
 
-Record = dict[str, Any]
+__all__ = ["draw_detections", "render_debug_image"]
 
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
@@ -28,19 +28,19 @@ def _colour(class_id: int) -> tuple[int, int, int]:
     return int(255 * r), int(255 * g), int(255 * b)
 
 
-def _box_px(detection: Record, width: int, height: int) -> tuple[int, int, int, int]:
+def _box_px(detection: Detection, width: int, height: int) -> tuple[int, int, int, int]:
     return (
-        int(round(detection["xmin"] * width)),
-        int(round(detection["ymin"] * height)),
-        int(round(detection["xmax"] * width)) - 1,
-        int(round(detection["ymax"] * height)) - 1,
+        int(round(detection.xmin * width)),
+        int(round(detection.ymin * height)),
+        int(round(detection.xmax * width)) - 1,
+        int(round(detection.ymax * height)) - 1,
     )
 
 
 def draw_detections(
-    image: np.ndarray, detections: list[Record], captions: dict[int, str] | None = None
+    image: np.ndarray, detections: Sequence[Detection], captions: dict[int, str] | None = None
 ) -> np.ndarray:
-    """A copy of ``image`` (RGB uint8) with the detection records' boxes and captions drawn.
+    """A copy of ``image`` (RGB uint8) with the detections' boxes and captions drawn.
 
     ``captions`` maps a detection's index to its text; the default is ``label score``.
     """
@@ -49,26 +49,29 @@ def draw_detections(
     scale = max(0.35, height / 960.0)
     thickness = max(1, int(round(height / 240.0)))
     for index, detection in enumerate(detections):
-        colour = _colour(int(detection["class_id"]))
+        colour = _colour(int(detection.class_id))
         x0, y0, x1, y1 = _box_px(detection, width, height)
         cv2.rectangle(canvas, (x0, y0), (x1, y1), colour, thickness)
-        text = (captions or {}).get(index, f"{detection['label']} {detection['score']:.2f}")
+        text = (captions or {}).get(index, f"{detection.label} {detection.score:.2f}")
         baseline_y = max(y0 - 3, int(12 * scale / 0.35))
         cv2.putText(canvas, text, (x0, baseline_y), _FONT, scale, colour, 1, cv2.LINE_AA)
     return canvas
 
 
-def _range_captions(matched: Record | None, side: str, detections: list[Record]) -> dict[int, str]:
+def _range_captions(
+    matched: MatchedObjectArray | None, side: str, detections: Sequence[Detection]
+) -> dict[int, str]:
     """Index of each matched detection on ``side`` -> ``label range`` text."""
     if matched is None:
         return {}
     captions = {}
-    for obj in matched["objects"]:
+    for obj in matched.objects:
+        seen = obj.left if side == "left" else obj.right
         for index, detection in enumerate(detections):
-            if detection == obj[side] and index not in captions:
-                value = obj["range_m"]
+            if detection == seen and index not in captions:
+                value = obj.range_m
                 what = f"{value:.1f} m" if math.isfinite(value) else "no range"
-                captions[index] = f"{obj['label']} {what}"
+                captions[index] = f"{obj.label} {what}"
                 break
     return captions
 
@@ -76,27 +79,27 @@ def _range_captions(matched: Record | None, side: str, detections: list[Record])
 def render_debug_image(
     left: np.ndarray | None,
     right: np.ndarray | None,
-    left_detections: Record | None,
-    right_detections: Record | None,
-    matched: Record | None = None,
+    left_detections: DetectionArray | None,
+    right_detections: DetectionArray | None,
+    matched: MatchedObjectArray | None = None,
 ) -> np.ndarray:
     """``(H, W_left + W_right, 3)`` uint8 RGB: both annotated frames, left first.
 
     Each side takes its image (``(H, W, 3)`` uint8 RGB, or None when that camera is missing)
-    and its ``DetectionArray`` record; ``matched`` is the pair's ``MatchedObjectArray`` record.
+    and its ``DetectionArray``; ``matched`` is the pair's ``MatchedObjectArray``.
     The right panel is resized to the left's height when they differ.
     """
     if left is None and right is None:
         raise ValueError("render_debug_image needs at least one image")
     panels = []
-    for side, image, record in (
+    for side, image, array in (
         ("left", left, left_detections),
         ("right", right, right_detections),
     ):
         if image is None:
             panels.append(None)
             continue
-        detections = record["detections"] if record else []
+        detections = array.detections if array is not None else ()
         panels.append(
             draw_detections(image, detections, _range_captions(matched, side, detections))
         )

@@ -3,7 +3,7 @@
 A :class:`PairJob` is one synchronised left/right pair with the tilts chosen for it; a
 :class:`SingleJob` is one camera's frame while the other is silent. :func:`run_pair` and
 :func:`run_single` call the shared :class:`~dragline_perception.pipeline.StereoPipeline` and
-turn its result into the ``DetectionArray`` / ``MatchedObjectArray`` records of
+turn its result into the ``DetectionArray`` / ``MatchedObjectArray`` dataclasses of
 :mod:`dragline_perception.results`, exactly as bag replay does from the same inputs.
 """
 
@@ -11,18 +11,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from dragline_perception.pipeline import StereoFrame, StereoPipeline
 from dragline_perception.ranging.camera import PinholeIntrinsics
-from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_perception.results import DetectionArray, MatchedObjectArray
 
 __all__ = ["CameraFrame", "JobOutput", "PairJob", "SingleJob", "run_pair", "run_single"]
-
-Record = dict[str, Any]
-
 
 @dataclass(frozen=True)
 class CameraFrame:
@@ -78,27 +74,27 @@ class SingleJob:
 
 @dataclass
 class JobOutput:
-    """Records of one job: ``detections`` by camera, ``matched`` (None for a single frame),
+    """Results of one job: ``detections`` by camera, ``matched`` (None for a single frame),
     and the pipeline call's duration in seconds."""
 
-    detections: dict[str, Record]
-    matched: Record | None
+    detections: dict[str, DetectionArray]
+    matched: MatchedObjectArray | None
     seconds: float
 
 
 def run_pair(pipeline: StereoPipeline, job: PairJob, rig_frame_id: str) -> JobOutput:
-    """Detect both views in one batch, match, range; the records of the result."""
+    """Detect both views in one batch, match, range; the result as msg/ dataclasses."""
     result = pipeline.process(job.stereo_frame())
     names = pipeline.class_names
     detections = {
-        "left": detection_array_record(
+        "left": DetectionArray.from_detections(
             result.left, result.left_size, "left", job.left.stamp_ns, job.left.frame_id, names
         ),
-        "right": detection_array_record(
+        "right": DetectionArray.from_detections(
             result.right, result.right_size, "right", job.right.stamp_ns, job.right.frame_id, names
         ),
     }
-    matched = matched_array_record(result, rig_frame_id, names)
+    matched = MatchedObjectArray.from_result(result, rig_frame_id, names)
     return JobOutput(detections, matched, result.seconds)
 
 
@@ -108,7 +104,7 @@ def run_single(pipeline: StereoPipeline, job: SingleJob) -> JobOutput:
     frame = job.frame
     detections = pipeline.process_single(frame.rgb)
     size = (frame.rgb.shape[1], frame.rgb.shape[0])
-    record = detection_array_record(
+    array = DetectionArray.from_detections(
         detections, size, frame.camera, frame.stamp_ns, frame.frame_id, pipeline.class_names
     )
-    return JobOutput({frame.camera: record}, None, time.perf_counter() - start)
+    return JobOutput({frame.camera: array}, None, time.perf_counter() - start)

@@ -1,4 +1,4 @@
-"""The node's outputs: publishing one job's records, counting what went out.
+"""The node's outputs: publishing one job's results, counting what went out.
 
 Kept apart from :mod:`.detector` so the node class only wires callbacks. Everything here runs
 in the worker thread. (The model is loaded by :func:`dragline_perception.pipeline.build_pipeline`,
@@ -66,11 +66,11 @@ class Publishers:
         ]
 
     def publish(self, output: JobOutput, images: dict[str, np.ndarray], stats: Stats) -> None:
-        """Publish a job's records (and the debug image), then count them in ``stats``."""
-        for side, record in output.detections.items():
+        """Publish a job's results (and the debug image), then count them in ``stats``."""
+        for side, array in output.detections.items():
             publisher = self.detections.get(side)
             if publisher is not None:
-                publisher.publish(detection_array_to_markers(record))
+                publisher.publish(detection_array_to_markers(array))
         if output.matched is not None and self.matched is not None:
             self.matched.publish(matched_array_to_markers(output.matched))
         if self.debug is not None:
@@ -79,8 +79,8 @@ class Publishers:
 
     def _stamp_ns(self, output: JobOutput) -> int:
         if output.matched is not None:
-            return output.matched["header"]["stamp_ns"]
-        return next(iter(output.detections.values()))["header"]["stamp_ns"]
+            return output.matched.header.stamp_ns
+        return next(iter(output.detections.values())).header.stamp_ns
 
     def _debug_image(self, output: JobOutput, images: dict[str, np.ndarray]):
         canvas = render_debug_image(
@@ -99,9 +99,7 @@ class Publishers:
             stats.singles += 1
         else:
             stats.pairs += 1
-            stats.ranges += sum(
-                1 for obj in output.matched["objects"] if math.isfinite(obj["range_m"])
-            )
+            stats.ranges += sum(1 for obj in output.matched.objects if math.isfinite(obj.range_m))
         if self.clock is not None:
             latency_ns = self.clock.now().nanoseconds - self._stamp_ns(output)
             stats.latency_ms.add(latency_ns / 1e6)

@@ -7,6 +7,7 @@ The detector is the bundled model on small generated bags, so pairs have real de
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -39,7 +40,7 @@ DRAGLINE = Path(sys.executable).parent / "dragline"
 _BY_TOPIC = {topic: key for key, (topic, _) in OUTPUT_TOPICS.items()}
 
 
-def _records(messages: list[tuple[str, Any]]) -> list[dict]:
+def _records(messages: list[tuple[str, Any]]) -> list[Any]:
     out = []
     for topic, msg in messages:
         read = (
@@ -51,7 +52,7 @@ def _records(messages: list[tuple[str, Any]]) -> list[dict]:
     return out
 
 
-def _by_rosbags(folder: Path) -> list[dict]:
+def _by_rosbags(folder: Path) -> list[Any]:
     with AnyReader([folder]) as reader:
         return _records(
             [(c.topic, reader.deserialize(raw, c.msgtype)) for c, _, raw in reader.messages()]
@@ -67,7 +68,9 @@ def _by_mcap_ros2(file: Path) -> list[dict]:
 
 
 def _same(a: Any, b: Any) -> bool:
-    """Deep equality of records, NaN equal to NaN."""
+    """Deep equality of results (compared as records), NaN equal to NaN."""
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        return type(a) is type(b) and _same(a.as_record(), b.as_record())
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, list | tuple) and isinstance(b, list | tuple):
@@ -77,10 +80,12 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
-def _sorted(records: list[dict]) -> list[dict]:
+def _sorted(records: list[Any]) -> list[Any]:
     """By stamp, left before matched before right (the order of an indexed read)."""
     rank = {"left": 0, "right": 2}
-    return sorted(records, key=lambda r: (r["header"]["stamp_ns"], rank.get(r.get("camera"), 1)))
+    return sorted(
+        records, key=lambda r: (r.header.stamp_ns, rank.get(getattr(r, "camera", None), 1))
+    )
 
 
 def _pairs_in(folder: Path) -> list[dict]:
@@ -117,7 +122,7 @@ def full(bag: Path, tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
     out = tmp_path_factory.mktemp("full") / "out"
     assert main([str(bag), "--out", str(out), "--quiet"]) == 0
     pairs = _pairs_in(out)
-    assert len(pairs) == FRAMES and sum(len(p["matched"]["objects"]) for p in pairs) > 0
+    assert len(pairs) == FRAMES and sum(len(p["matched"].objects) for p in pairs) > 0
     return pairs
 
 
@@ -201,7 +206,7 @@ def test_signal_keeps_a_valid_output_and_resume_finishes_it(
     assert "Traceback" not in err and "rerun with --resume" in line
     kept = _pairs_in(out)
     assert 0 < len(kept) < FRAMES
-    last = kept[-1]["left"]["header"]["stamp_ns"]
+    last = kept[-1]["left"].header.stamp_ns
     assert f"after {len(kept)} pairs (the last stamped {last} ns)" in line
     assert str(out / "out.mcap") in line
     assert _same(kept, full[: len(kept)])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import warnings
@@ -70,7 +71,9 @@ def read_with_mcap_ros2(file: Path) -> list[tuple[str, int, Any]]:
 
 
 def same(a: Any, b: Any) -> bool:
-    """Deep equality of records, with NaN equal to NaN."""
+    """Deep equality of results (compared as records), with NaN equal to NaN."""
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        return type(a) is type(b) and same(a.as_record(), b.as_record())
     if isinstance(a, dict) and isinstance(b, dict):
         return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
     if isinstance(a, list | tuple) and isinstance(b, list | tuple):

@@ -29,7 +29,7 @@ from dragline_perception.data.stereo_scenes import cycle_frames
 from dragline_perception.detection.config import DragNetConfig
 from dragline_perception.detection.model import build_dragnet, save_checkpoint
 from dragline_perception.pipeline import PipelineConfig, StereoFrame, StereoPipeline
-from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_perception.results import DetectionArray, MatchedObjectArray
 
 FRAMES = 24  # 160x120 rgb8: about 2.8 MB, three MCAP chunks
 
@@ -57,8 +57,8 @@ def _pipeline(detector: TruthDetector, matcher: str = "epipolar") -> StereoPipel
     return StereoPipeline(detector, settings)
 
 
-def _direct_records(detector: TruthDetector, matcher: str) -> list[dict]:
-    """The records results.py makes for the pipeline run directly on the generated frames."""
+def _direct_records(detector: TruthDetector, matcher: str) -> list:
+    """The results results.py makes for the pipeline run directly on the generated frames."""
     pipeline, names, k = _pipeline(detector, matcher), detector.class_names, SMALL_RIG.intrinsics()
     records = []
     for f in cycle_frames(SMALL_RIG, small_cycle(FRAMES)):
@@ -69,16 +69,16 @@ def _direct_records(detector: TruthDetector, matcher: str) -> list[dict]:
         result = pipeline.process(frame)
         left_id, right_id = FRAME_IDS["left"], FRAME_IDS["right"]
         records += [
-            detection_array_record(result.left, result.left_size, "left", f.left_stamp_ns,
-                                   left_id, names),
-            matched_array_record(result, "stereo_rig", names),
-            detection_array_record(result.right, result.right_size, "right", f.right_stamp_ns,
-                                   right_id, names),
+            DetectionArray.from_detections(result.left, result.left_size, "left",
+                                           f.left_stamp_ns, left_id, names),
+            MatchedObjectArray.from_result(result, "stereo_rig", names),
+            DetectionArray.from_detections(result.right, result.right_size, "right",
+                                           f.right_stamp_ns, right_id, names),
         ]
     return [convert.as_stored(r) for r in records]
 
 
-def _records(messages: list) -> list[dict]:
+def _records(messages: list) -> list:
     by_topic = {topic: key for key, (topic, _) in OUTPUT_TOPICS.items()}
     out = []
     for topic, log_time, msg in messages:
@@ -86,15 +86,17 @@ def _records(messages: list) -> list[dict]:
             record = convert.matched_array_from_message(msg)
         else:
             record = convert.detection_array_from_message(msg)
-        assert record["header"]["stamp_ns"] == log_time
+        assert record.header.stamp_ns == log_time
         out.append(record)
     return out
 
 
-def _order(records: list[dict]) -> list[dict]:
+def _order(records: list) -> list:
     """Sorted as replay writes them: by stamp, left before matched before right."""
     rank = {"left": 0, "right": 2}
-    return sorted(records, key=lambda r: (r["header"]["stamp_ns"], rank.get(r.get("camera"), 1)))
+    return sorted(
+        records, key=lambda r: (r.header.stamp_ns, rank.get(getattr(r, "camera", None), 1))
+    )
 
 
 @pytest.mark.parametrize("matcher", ["iou", "epipolar"])

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -377,13 +378,15 @@ def make_rig(context, executor, stereo_source):
 
 
 def nan_equal(a, b) -> bool:
-    """Equality with NaN == NaN, through nested dicts and lists."""
+    """Equality with NaN == NaN, through nested results (as records), dicts and tuples."""
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and nan_equal(a.as_record(), b.as_record())
     if isinstance(a, dict):
         return (
             isinstance(b, dict) and a.keys() == b.keys() and all(nan_equal(a[k], b[k]) for k in a)
         )
-    if isinstance(a, list):
-        return isinstance(b, list) and len(a) == len(b) and all(map(nan_equal, a, b))
+    if isinstance(a, list | tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(map(nan_equal, a, b))
     if isinstance(a, float) and math.isnan(a):
         return isinstance(b, float) and math.isnan(b)
     return a == b

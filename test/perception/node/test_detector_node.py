@@ -28,7 +28,7 @@ from dragline_perception.detection.detector import Detector
 from dragline_perception.node.detector import DetectorNode
 from dragline_perception.node.parameters import PARAMETERS
 from dragline_perception.pipeline import PipelineConfig, StereoFrame, StereoPipeline
-from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_perception.results import DetectionArray, MatchedObjectArray
 
 TEST_PARAMETERS = {
     "backend": "eager",  # as _replay's detector: the same floats
@@ -64,23 +64,25 @@ def make_detector(context, executor, plumbing_checkpoint):
         node.destroy_node()
 
 
-def _replay(detector: Detector, rig, matched: dict) -> tuple[dict, dict, dict]:
+def _replay(
+    detector: Detector, rig, matched: MatchedObjectArray
+) -> tuple[DetectionArray, DetectionArray, MatchedObjectArray]:
     """What bag replay makes of the pair the node matched: the shared pipeline on the same
-    images and tilts, turned into records by results.py (no node code involved)."""
-    stamp_ns = matched["header"]["stamp_ns"]
+    images and tilts, turned into results by results.py (no node code involved)."""
+    stamp_ns = matched.header.stamp_ns
     pair = rig.pairs[rig.played[stamp_ns]]
     frame = StereoFrame(pair.left, pair.right, pair.left_tilt_rad, pair.right_tilt_rad, stamp_ns)
     pipeline = StereoPipeline(detector, PipelineConfig(score_threshold=0.2))
     result = pipeline.process(frame)
     names = pipeline.class_names
     return (
-        detection_array_record(
+        DetectionArray.from_detections(
             result.left, result.left_size, "left", stamp_ns, "left_camera", names
         ),
-        detection_array_record(
+        DetectionArray.from_detections(
             result.right, result.right_size, "right", stamp_ns, "right_camera", names
         ),
-        matched_array_record(result, "stereo_rig", names),
+        MatchedObjectArray.from_result(result, "stereo_rig", names),
     )
 
 
@@ -142,31 +144,31 @@ def test_pairs_give_detections_ranges_and_diagnostics_matching_replay(
     )
     for side in ("left", "right"):
         for record in rig.detections[side]:
-            assert record["header"]["stamp_ns"] in rig.played  # the input stamp, unchanged
-            assert record["header"]["frame_id"] == f"{side}_camera"
-            assert record["camera"] == side
-    assert all(m["header"]["stamp_ns"] in rig.played for m in rig.matched)
-    assert all(m["header"]["frame_id"] == "stereo_rig" for m in rig.matched)
-    objects = [obj for m in rig.matched for obj in m["objects"]]
+            assert record.header.stamp_ns in rig.played  # the input stamp, unchanged
+            assert record.header.frame_id == f"{side}_camera"
+            assert record.camera == side
+    assert all(m.header.stamp_ns in rig.played for m in rig.matched)
+    assert all(m.header.frame_id == "stereo_rig" for m in rig.matched)
+    objects = [obj for m in rig.matched for obj in m.objects]
     if stereo_source.kind == "synthetic":  # the same image on both sides: all detections match
-        assert objects and all(math.isfinite(obj["range_m"]) for obj in objects)
+        assert objects and all(math.isfinite(obj.range_m) for obj in objects)
         assert all(
-            obj["left_angle_rad"] == 1.3 and obj["right_angle_rad"] == 1.2 for obj in objects
+            obj.left_angle_rad == 1.3 and obj.right_angle_rad == 1.2 for obj in objects
         )
     pipeline = helpers.values(rig.last_status()["pipeline"])
     assert rig.last_status()["pipeline"].level == DiagnosticStatus.OK
     assert pipeline["tilt_source.left"] == "topic" and pipeline["mode"] == "stereo"
-    ranged = sum(math.isfinite(o["range_m"]) for o in objects)
+    ranged = sum(math.isfinite(o.range_m) for o in objects)
     assert int(pipeline["ranges_published"]) >= ranged  # it may count some not received yet
     assert float(pipeline["latency_p50_ms"]) > 0.0
     # Replay of the same input says exactly what the node published.
     detector = Detector.from_file(plumbing_checkpoint, "eager", "cpu")
     by_stamp = {
-        side: {r["header"]["stamp_ns"]: r for r in rig.detections[side]} for side in rig.sides
+        side: {r.header.stamp_ns: r for r in rig.detections[side]} for side in rig.sides
     }
     for matched in rig.matched[:3]:
         left, right, expected = _replay(detector, rig, matched)
-        stamp_ns = matched["header"]["stamp_ns"]
+        stamp_ns = matched.header.stamp_ns
         assert helpers.nan_equal(matched, expected)
         assert by_stamp["left"][stamp_ns] == left and by_stamp["right"][stamp_ns] == right
 
@@ -180,7 +182,7 @@ def test_silent_right_camera_warns_and_left_detections_go_on(make_detector, make
 
     def warned_and_left_goes_on() -> bool:
         status = rig.last_status()
-        late = [r for r in rig.detections["left"] if r["header"]["stamp_ns"] > stopped_ns]
+        late = [r for r in rig.detections["left"] if r.header.stamp_ns > stopped_ns]
         return (
             len(late) >= 3
             and status["right"].level == DiagnosticStatus.WARN
@@ -197,7 +199,7 @@ def test_silent_right_camera_warns_and_left_detections_go_on(make_detector, make
     assert status["pipeline"].message.startswith("right camera silent")
     assert helpers.values(status["pipeline"])["mode"] == "left only"
     assert int(helpers.values(status["pipeline"])["single_frames"]) >= 1
-    assert all(m["header"]["stamp_ns"] <= stopped_ns + 10**8 for m in rig.matched)  # no ranges
+    assert all(m.header.stamp_ns <= stopped_ns + 10**8 for m in rig.matched)  # no ranges
 
 
 def test_bad_frames_are_counted_and_do_not_stop_the_node(make_detector, make_rig, helpers):
@@ -235,19 +237,19 @@ def test_score_threshold_changes_at_runtime(make_detector, make_rig, helpers):
     node = make_detector()
     rig = make_rig()
     assert helpers.spin_until(
-        node.executor, lambda: any(r["detections"] for r in rig.detections["left"])
+        node.executor, lambda: any(r.detections for r in rig.detections["left"])
     )
     result = node.set_parameters([Parameter("score_threshold", value=1.0)])[0]
     assert result.successful
     changed_ns = max(rig.played)
 
     def empty_after_change() -> bool:
-        late = [r for r in rig.detections["left"] if r["header"]["stamp_ns"] > changed_ns]
+        late = [r for r in rig.detections["left"] if r.header.stamp_ns > changed_ns]
         return len(late) >= 2
 
     assert helpers.spin_until(node.executor, empty_after_change)
-    late = [r for r in rig.detections["left"] if r["header"]["stamp_ns"] > changed_ns]
-    assert all(not r["detections"] for r in late)
+    late = [r for r in rig.detections["left"] if r.header.stamp_ns > changed_ns]
+    assert all(not r.detections for r in late)
     assert not node.set_parameters([Parameter("score_threshold", value=1.5)])[0].successful
     assert not node.set_parameters([Parameter("model_path", value="/elsewhere.pt")])[0].successful
     assert node.set_parameters([Parameter("max_rate_hz", value=5.0)])[0].successful
@@ -346,13 +348,13 @@ def test_compressed_images_joint_state_tilts_camera_info_and_debug_image(
     debug = rig.debug_images[-1]
     assert (debug.width, debug.height, debug.encoding) == (2 * width, height, "rgb8")
     assert helpers.time_ns(debug.header.stamp) in rig.played
-    objects = [obj for m in rig.matched[1:] for obj in m["objects"]]
+    objects = [obj for m in rig.matched[1:] for obj in m.objects]
     if stereo_source.kind == "synthetic":
         # Same image both sides: equal bearings b, theta1 = tilt1 - b and theta2 = tilt2 + b.
         assert objects
         for obj in objects:
-            assert obj["left_angle_rad"] + obj["right_angle_rad"] == pytest.approx(2.5)
-        assert any(abs(obj["left_angle_rad"] - 1.3) > 1e-3 for obj in objects)
+            assert obj.left_angle_rad + obj.right_angle_rad == pytest.approx(2.5)
+        assert any(abs(obj.left_angle_rad - 1.3) > 1e-3 for obj in objects)
     # the diagnostics timer may not have published since the first pair (a loaded machine)
     def reported() -> bool:
         status = rig.last_status().get("pipeline")

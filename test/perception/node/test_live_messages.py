@@ -1,7 +1,9 @@
-"""Result records <-> live MarkerArrays: exact round trips of the records from results.py."""
+"""Results <-> live MarkerArrays: exact round trips of the dataclasses from results.py."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from collections import Counter
 
@@ -24,7 +26,7 @@ from dragline_perception.node.live_messages import (
 )
 from dragline_perception.pipeline import RangedObject, StereoResult
 from dragline_perception.ranging.triangulation import try_triangulate
-from dragline_perception.results import detection_array_record, matched_array_record
+from dragline_perception.results import DetectionArray, MatchedObjectArray
 
 STAMP_NS = 1_700_000_123_456_789_012
 SIZE = (640, 480)
@@ -48,8 +50,16 @@ def _result(theta1: float = 1.3, theta2: float = 1.2) -> StereoResult:
     return StereoResult(STAMP_NS, left, right, SIZE, SIZE, objects, Counter())
 
 
+def _left_array() -> DetectionArray:
+    return DetectionArray.from_detections(_detections(), SIZE, "left", STAMP_NS, "cam", CLASS_NAMES)
+
+
 def _same(a, b) -> bool:
-    """Equality with NaN == NaN, through nested dicts and lists."""
+    """Equality with NaN == NaN, through nested dataclasses, dicts and tuples."""
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and _same(a.as_record(), b.as_record())
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(map(_same, a, b))
     if isinstance(a, dict):
         return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, list):
@@ -68,7 +78,7 @@ def test_stamp_conversion_is_exact_both_ways():
 
 @pytest.mark.parametrize("camera", ["left", "right"])
 def test_detection_array_round_trip_is_exact(camera):
-    record = detection_array_record(
+    record = DetectionArray.from_detections(
         _detections(), SIZE, camera, STAMP_NS, "cam_optical", CLASS_NAMES
     )
     msg = detection_array_to_markers(record)
@@ -84,67 +94,80 @@ def test_detection_array_round_trip_is_exact(camera):
 
 
 def test_detection_markers_trace_the_normalized_box():
-    record = detection_array_record(_detections(), SIZE, "left", STAMP_NS, "cam", CLASS_NAMES)
+    record = _left_array()
     first = detection_array_to_markers(record).markers[1]
-    d = record["detections"][0]
+    d = record.detections[0]
     xs = [p.x for p in first.points]
     ys = [p.y for p in first.points]
-    assert xs == [d["xmin"], d["xmax"], d["xmax"], d["xmin"], d["xmin"]]
-    assert ys == [d["ymin"], d["ymin"], d["ymax"], d["ymax"], d["ymin"]]
-    assert d["xmin"] == pytest.approx(10.5 / 640) and d["label"] == CLASS_NAMES[3]
+    assert xs == [d.xmin, d.xmax, d.xmax, d.xmin, d.xmin]
+    assert ys == [d.ymin, d.ymin, d.ymax, d.ymax, d.ymin]
+    assert d.xmin == pytest.approx(10.5 / 640) and d.label == CLASS_NAMES[3]
+
+
+def test_marker_text_is_the_detection_as_compact_json_in_msg_field_order():
+    record = _left_array()
+    d = record.detections[0]
+    names = ("class_id", "label", "score", "xmin", "ymin", "xmax", "ymax")
+    expected = json.dumps({n: getattr(d, n) for n in names}, separators=(",", ":"))
+    assert detection_array_to_markers(record).markers[1].text == expected
 
 
 def test_empty_detection_array_keeps_its_header():
     empty = ImageDetections(np.zeros((0, 4)), np.zeros(0, np.float32), np.zeros(0, np.int64))
-    record = detection_array_record(empty, SIZE, "right", STAMP_NS, "right_cam", CLASS_NAMES)
+    record = DetectionArray.from_detections(
+        empty, SIZE, "right", STAMP_NS, "right_cam", CLASS_NAMES
+    )
     msg = detection_array_to_markers(record)
     assert len(msg.markers) == 1
     assert detection_array_from_markers(msg) == record
 
 
 def test_matched_array_round_trip_is_exact_with_nan_ranges():
-    record = matched_array_record(_result(), "stereo_rig", CLASS_NAMES)
-    assert math.isnan(record["objects"][1]["range_m"])
+    record = MatchedObjectArray.from_result(_result(), "stereo_rig", CLASS_NAMES)
+    assert math.isnan(record.objects[1].range_m)
     msg = matched_array_to_markers(record)
     back = matched_array_from_markers(msg)
     assert _same(back, record)
-    assert back["objects"][0] == record["objects"][0]  # exact floats, nested left/right
+    assert back.objects[0] == record.objects[0]  # exact floats, nested left/right
 
 
 def test_matched_markers_put_a_sphere_at_the_triangulated_point():
-    record = matched_array_record(_result(), "stereo_rig", CLASS_NAMES)
+    record = MatchedObjectArray.from_result(_result(), "stereo_rig", CLASS_NAMES)
     msg = matched_array_to_markers(record)
     spheres = [m for m in msg.markers if m.type == Marker.SPHERE]
     labels = [m for m in msg.markers if m.ns == MATCHED_LABELS_NS]
     assert len(spheres) == 2 and len(labels) == 1  # the unranged object gets no label
-    obj = record["objects"][0]
+    obj = record.objects[0]
     # Independent reference: intersect the two rays from (-b/2, 0) and (+b/2, 0).
-    b, t1, t2 = 10.0, obj["left_angle_rad"], obj["right_angle_rad"]
+    b, t1, t2 = 10.0, obj.left_angle_rad, obj.right_angle_rad
     a = np.array([[math.cos(t1), math.cos(t2)], [math.sin(t1), -math.sin(t2)]])
     s1, _ = np.linalg.solve(a, [b, 0.0])
     point = (-b / 2 + s1 * math.cos(t1), s1 * math.sin(t1))
     p = spheres[0].pose.position
     assert (p.x, p.y, p.z) == pytest.approx((*point, 0.0), rel=1e-9, abs=1e-9)
-    assert math.hypot(p.x, p.y) == pytest.approx(obj["range_m"], rel=1e-9)
-    assert object_position(record["objects"][1]) is None
+    assert math.hypot(p.x, p.y) == pytest.approx(obj.range_m, rel=1e-9)
+    assert object_position(record.objects[1]) is None
     assert spheres[1].color.a == 0.0
-    assert labels[0].text.startswith(f"{obj['label']} ") and labels[0].text.endswith(" m")
+    assert labels[0].text.startswith(f"{obj.label} ") and labels[0].text.endswith(" m")
 
 
 def test_empty_matched_array_round_trip():
     result = _result()
     result.objects = []
-    record = matched_array_record(result, "rig", CLASS_NAMES)
+    record = MatchedObjectArray.from_result(result, "rig", CLASS_NAMES)
     assert matched_array_from_markers(matched_array_to_markers(record)) == record
 
 
 def test_foreign_marker_arrays_are_refused():
     with pytest.raises(LiveMessageError, match="first marker must be a DELETEALL"):
         detection_array_from_markers(MarkerArray())
-    record = detection_array_record(_detections(), SIZE, "left", STAMP_NS, "cam", CLASS_NAMES)
+    record = _left_array()
     with pytest.raises(LiveMessageError, match="expected 'matched_objects'"):
         matched_array_from_markers(detection_array_to_markers(record))
     msg = detection_array_to_markers(record)
     msg.markers[1].text = "not json"
     with pytest.raises(LiveMessageError, match="not JSON"):
+        detection_array_from_markers(msg)
+    msg.markers[1].text = '{"class_id":3}'  # JSON, but not a whole Detection
+    with pytest.raises(LiveMessageError, match="not a Detection"):
         detection_array_from_markers(msg)

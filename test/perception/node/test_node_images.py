@@ -8,6 +8,7 @@ import pytest
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import Header
 
+from dragline_perception import results
 from dragline_perception.node.debug_image import render_debug_image
 from dragline_perception.node.images import (
     BadFrame,
@@ -97,26 +98,20 @@ def test_empty_compressed_image_is_refused():
     assert err.value.reason == "undecodable_image"
 
 
-def _record(camera: str) -> dict:
-    box = {"class_id": 3, "label": "Bucket", "score": 0.9}
-    box.update(xmin=0.25, ymin=0.25, xmax=0.75, ymax=0.75)
-    return {"header": {"stamp_ns": 1, "frame_id": camera}, "camera": camera, "detections": [box]}
+def _record(camera: str) -> results.DetectionArray:
+    box = results.Detection(3, "Bucket", 0.9, xmin=0.25, ymin=0.25, xmax=0.75, ymax=0.75)
+    return results.DetectionArray(results.Header(1, camera), camera, (box,))
 
 
 def test_debug_image_draws_boxes_side_by_side():
     left = np.zeros((120, 160, 3), np.uint8)
     right = np.zeros((120, 160, 3), np.uint8)
-    matched = {
-        "header": {"stamp_ns": 1, "frame_id": "rig"},
-        "objects": [
-            {
-                "left": _record("left")["detections"][0],
-                "right": _record("right")["detections"][0],
-                "label": "Bucket",
-                "range_m": 42.0,
-            }
-        ],
-    }
+    obj = results.MatchedObject(
+        3, "Bucket", _record("left").detections[0], _record("right").detections[0],
+        iou=0.9, left_angle_rad=1.2, right_angle_rad=1.3, range_m=42.0, range_sigma_m=0.5,
+        perpendicular_distance_m=40.0,
+    )
+    matched = results.MatchedObjectArray(results.Header(1, "rig"), (obj,))
     canvas = render_debug_image(left, right, _record("left"), _record("right"), matched)
     assert canvas.shape == (120, 320, 3) and canvas.dtype == np.uint8
     # The box edge of each panel is drawn (column 40 of the left, 200 of the whole image).

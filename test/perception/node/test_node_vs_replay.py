@@ -6,6 +6,7 @@ Both run the bundled DragNet, so this also checks that the node publishes detect
 finite ranges with the input stamps on real sample frames.
 """
 
+import dataclasses
 import math
 import threading
 import time
@@ -43,10 +44,12 @@ pytestmark = pytest.mark.skipif(
 
 
 def same(a, b) -> bool:
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and same(a.as_record(), b.as_record())
     if isinstance(a, dict):
         return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, list):
-        return isinstance(b, list) and len(a) == len(b) and all(map(same, a, b))
+    if isinstance(a, list | tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(map(same, a, b))
     if isinstance(a, float) and math.isnan(a):
         return isinstance(b, float) and math.isnan(b)
     if isinstance(a, float) and isinstance(b, float):
@@ -73,15 +76,15 @@ def replayed(tmp_path_factory, baseline_m):
         from mcap_ros2.reader import read_ros2_messages
 
         messages = list(read_ros2_messages(next(out.glob("*.mcap"))))
-    records: dict[str, dict[int, dict]] = {"left": {}, "right": {}, "matched": {}}
+    records: dict[str, dict[int, object]] = {"left": {}, "right": {}, "matched": {}}
     for m in messages:
         topic = m.channel.topic
         if topic.endswith("matched_objects"):
             record = matched_array_from_message(m.ros_msg)
-            records["matched"][record["header"]["stamp_ns"]] = record
+            records["matched"][record.header.stamp_ns] = record
         else:
             record = detection_array_from_message(m.ros_msg)
-            records[record["camera"]][record["header"]["stamp_ns"]] = record
+            records[record.camera][record.header.stamp_ns] = record
     return records
 
 
@@ -141,9 +144,11 @@ def published(ros_domain_id, baseline_m):
 
 
 def diff(a, b, path=""):
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        return diff(a.as_record(), b.as_record(), path)
     if isinstance(a, dict):
         return [d for k in a for d in diff(a[k], b.get(k), path + "/" + str(k))]
-    if isinstance(a, list):
+    if isinstance(a, list | tuple):
         if len(a) != len(b):
             return [(path, "len", len(a), len(b))]
         pairs = enumerate(zip(a, b, strict=True))
@@ -154,19 +159,19 @@ def diff(a, b, path=""):
 def test_node_publishes_ranges_with_the_input_stamps(published, replayed):
     assert len(published["matched"]) >= 20  # of 100 pairs at 4 pairs/s (busy pairs drop)
     stamps = set(replayed["matched"])  # the bag's left-image stamps
-    assert all(m["header"]["stamp_ns"] in stamps for m in published["matched"])
+    assert all(m.header.stamp_ns in stamps for m in published["matched"])
     ranged = [
-        o["range_m"] for m in published["matched"] for o in m["objects"]
-        if math.isfinite(o["range_m"])
+        o.range_m for m in published["matched"] for o in m.objects
+        if math.isfinite(o.range_m)
     ]
     assert len(ranged) >= 20
     assert all(5.0 < r < 2000.0 for r in ranged)
 
 
-def _tilted(matched: dict) -> bool:
+def _tilted(matched) -> bool:
     return all(
-        math.isfinite(o["left_angle_rad"]) and math.isfinite(o["right_angle_rad"])
-        for o in matched["objects"]
+        math.isfinite(o.left_angle_rad) and math.isfinite(o.right_angle_rad)
+        for o in matched.objects
     )
 
 
@@ -179,14 +184,14 @@ def test_node_and_replay_say_the_same(published, replayed):
     compared = 0
     for key in ("left", "right"):
         for record in published[key]:
-            expected = replayed[key][record["header"]["stamp_ns"]]
+            expected = replayed[key][record.header.stamp_ns]
             assert same(as_stored(record), expected), (key, diff(as_stored(record), expected))
             compared += 1
     assert compared >= 40
     tilted = [m for m in published["matched"] if _tilted(m)]
     assert tilted
     for record in tilted:
-        expected = replayed["matched"][record["header"]["stamp_ns"]]
+        expected = replayed["matched"][record.header.stamp_ns]
         assert same(as_stored(record), expected), diff(as_stored(record), expected)
 
 
