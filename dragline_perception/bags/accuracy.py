@@ -37,8 +37,8 @@ from dragline_perception.bags.ground_truth import FrameTruth, read_ground_truth
 from dragline_perception.bags.reading import BagReader
 from dragline_perception.bags.sample import SAMPLE_BAG
 from dragline_perception.config import MATCHERS, PipelineConfig
+from dragline_perception.core.boxes import pairwise_iou
 from dragline_perception.data.synthetic_layout import FORMATION_CLASS_IDS
-from dragline_perception.evaluation.box_ops import pairwise_iou
 from dragline_perception.pipeline import (
     StereoFrame,
     StereoPipeline,

@@ -1,72 +1,17 @@
-"""Pairwise box overlaps in numpy: intersection, IoU and IoA (no torch).
-
-Boxes are pixel ``(xmin, ymin, xmax, ymax)`` in continuous coordinates, as in
-:mod:`dragline_perception.data.annotations`: a box covers ``[xmin, xmax) x [ymin, ymax)``
-and its area is ``(xmax - xmin) * (ymax - ymin)``, with no VOC-devkit ``+1``. Both IoU and IoA
-appear in the thesis (Table 4.4, the "similarity calculator" of the SSD matcher); here they
-score detections against ground truth.
+"""Pairwise box overlaps for evaluation: the shared numpy box operations of
+:mod:`dragline_perception.core.boxes` (intersection, IoU, IoA; no torch), re-exported here so
+that evaluation code reads as before. A bad box array raises
+:class:`~dragline_perception.core.boxes.BoxError`.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dragline_perception.core.boxes import (
+    BoxError,
+    box_area,
+    pairwise_intersection,
+    pairwise_ioa,
+    pairwise_iou,
+)
 
-from dragline_perception.evaluation.errors import EvaluationError
-
-__all__ = ["box_area", "pairwise_intersection", "pairwise_ioa", "pairwise_iou"]
-
-
-def _as_boxes(boxes: np.ndarray, name: str) -> np.ndarray:
-    array = np.asarray(boxes, dtype=np.float64)
-    if array.size == 0:
-        return array.reshape(0, 4)
-    if array.ndim != 2 or array.shape[1] != 4:
-        raise EvaluationError(f"{name} must have shape (N, 4) xyxy, got {array.shape}")
-    return array
-
-
-def box_area(boxes: np.ndarray) -> np.ndarray:
-    """``(N,)`` areas in square pixels of ``(N, 4)`` xyxy boxes; inverted boxes give 0."""
-    boxes = _as_boxes(boxes, "boxes")
-    widths = np.clip(boxes[:, 2] - boxes[:, 0], 0.0, None)
-    heights = np.clip(boxes[:, 3] - boxes[:, 1], 0.0, None)
-    return widths * heights
-
-
-def pairwise_intersection(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
-    """``(N, M)`` intersection areas (square pixels) of ``(N, 4)`` and ``(M, 4)`` xyxy boxes."""
-    boxes_a = _as_boxes(boxes_a, "boxes_a")
-    boxes_b = _as_boxes(boxes_b, "boxes_b")
-    top_left = np.maximum(boxes_a[:, None, :2], boxes_b[None, :, :2])
-    bottom_right = np.minimum(boxes_a[:, None, 2:], boxes_b[None, :, 2:])
-    sides = np.clip(bottom_right - top_left, 0.0, None)
-    return sides[..., 0] * sides[..., 1]
-
-
-def _safe_divide(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
-    """Elementwise ``numerator / denominator``, 0 where the denominator is 0."""
-    out = np.zeros_like(numerator)
-    np.divide(numerator, denominator, out=out, where=denominator > 0)
-    return out
-
-
-def pairwise_iou(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
-    """``(N, M)`` intersection over union of ``(N, 4)`` and ``(M, 4)`` xyxy boxes, in [0, 1].
-
-    A pair whose union is empty (two degenerate boxes) scores 0. Either input may be empty.
-    """
-    intersection = pairwise_intersection(boxes_a, boxes_b)
-    union = box_area(boxes_a)[:, None] + box_area(boxes_b)[None, :] - intersection
-    return _safe_divide(intersection, union)
-
-
-def pairwise_ioa(anchors: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """``(N, M)`` intersection over the area of the **first** argument's box, in [0, 1].
-
-    ``result[i, j] = |anchors[i] & boxes[j]| / |anchors[i]|``: the fraction of anchor ``i``
-    covered by box ``j``, so the result is not symmetric. A degenerate anchor scores 0.
-    """
-    intersection = pairwise_intersection(anchors, boxes)
-    return _safe_divide(
-        intersection, np.broadcast_to(box_area(anchors)[:, None], intersection.shape)
-    )
+__all__ = ["BoxError", "box_area", "pairwise_intersection", "pairwise_ioa", "pairwise_iou"]

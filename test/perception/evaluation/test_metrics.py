@@ -4,6 +4,7 @@ checked against cases computed by hand."""
 import numpy as np
 import pytest
 
+from dragline_perception.core.boxes import BoxError
 from dragline_perception.data.annotations import ImageAnnotation, ImageDetections
 from dragline_perception.detection.classes import CLASS_NAMES, NUM_CLASSES, class_id
 from dragline_perception.evaluation import (
@@ -59,7 +60,7 @@ def test_box_ops_empty_and_bad_shapes():
     assert pairwise_ioa(np.array([[0, 0, 1, 1]]), np.zeros((0, 4))).shape == (1, 0)
     # Degenerate boxes score 0 instead of dividing by zero.
     assert pairwise_iou(np.array([[1, 1, 1, 1]]), np.array([[1, 1, 1, 1]]))[0, 0] == 0.0
-    with pytest.raises(EvaluationError, match=r"shape \(N, 4\)"):
+    with pytest.raises(BoxError, match=r"shape \(N, 4\)"):  # the shared core's error
         pairwise_iou(np.zeros((2, 3)), np.zeros((1, 4)))
 
 
