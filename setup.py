@@ -34,6 +34,7 @@ setup(
             "models/model_card.json",
             "models/dragnet_bundled.toml",
             "sample_data/stereo_cycle/*",
+            "node/fastdds_large_images.xml",
         ],
         "dragline_sim": ["calibration/data/*.csv"],
     },

@@ -54,6 +54,7 @@ from dragline_perception.data.synthetic import generate_scene  # noqa: E402
 from dragline_perception.detection.config import DragNetConfig  # noqa: E402
 from dragline_perception.detection.detector import BUNDLED_MODEL  # noqa: E402
 from dragline_perception.detection.model import build_dragnet, save_checkpoint  # noqa: E402
+from dragline_perception.node.dds import use_large_image_profile  # noqa: E402
 from dragline_perception.node.detector import DetectorNode  # noqa: E402
 from dragline_perception.node.images import rgb_to_image  # noqa: E402
 from dragline_perception.node.live_messages import time_to_ns  # noqa: E402
@@ -77,6 +78,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         help="the node's backend (default: the node's own default)")
     parser.add_argument("--cameras-in", choices=("process", "same"), default="process",
                         help="cameras and receiver in a second process (default) or in this one")
+    parser.add_argument("--default-dds", action="store_true",
+                        help="Fast DDS's own defaults instead of the node's large-image profile")
     parser.add_argument("--role", choices=("all", "cameras"), default="all",
                         help=argparse.SUPPRESS)  # the second process
     parser.add_argument("--model", type=Path, default=None, help="DragNet checkpoint")
@@ -214,6 +217,8 @@ def _detector(args, context, path) -> DetectorNode:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if not args.default_dds:  # as the detector executable does (node/dds.py); the cameras
+        use_large_image_profile()  # inherit it, as drivers launched beside the node should
     if args.role == "cameras":
         return cameras_main(args)
     workdir = Path(tempfile.mkdtemp(prefix="node-latency-"))
@@ -318,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         "backend": backend["backend"],
         "backend_timings_ms": backend["timings_ms"],
         "cameras_in": args.cameras_in,
+        "dds_profile": os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "Fast DDS defaults"),
         "model": model_name,
     }
     print(json.dumps(result))

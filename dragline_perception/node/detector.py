@@ -63,6 +63,7 @@ from visualization_msgs.msg import MarkerArray
 from dragline_perception.config import cpu_threads
 from dragline_perception.errors import ModelFileError, PerceptionError
 from dragline_perception.node import outputs
+from dragline_perception.node.dds import use_large_image_profile
 from dragline_perception.node.health import (
     CameraInput,
     PipelineSnapshot,
@@ -465,6 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Parse ``--help``, configure and activate (unless ``--no-autostart``), spin until Ctrl-C."""
     args = ["detector", *(sys.argv[1:] if argv is None else argv)]
     options = build_parser().parse_args(remove_ros_args(args)[1:])
+    use_large_image_profile()  # before the participant exists (node/dds.py)
     rclpy.init(args=args)
     node: DetectorNode | None = None
     try:
