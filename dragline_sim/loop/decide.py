@@ -647,8 +647,9 @@ def run_loop(
             if model.combinable((name,)):
                 closing = fit(model, data, (name,), scale=scale)
                 own = model.effect(name).parameters
-                at_bound = [p.name for p in own
-                            if closing.params[p.name] in (p.lower, p.upper) and p.lower < p.upper]
+                at_bound = [p.name for p in own if p.lower < p.upper and min(
+                    abs(closing.params[p.name] - p.lower), abs(closing.params[p.name] - p.upper)
+                ) <= 1e-6 * (p.upper - p.lower)]  # fmt: skip
                 closures.append({"effect": name,
                                  "parameters": {p.name: closing.params[p.name] for p in own},
                                  "at_bound": at_bound,
@@ -709,8 +710,8 @@ def run_loop(
         current = step.result.effects
         start, start_held, start_error, start_losses = scorer.evaluate(model, current)
     final = start
-    # errors before and after on one scale: the first step's loss (with Huber, each step's
-    # robust scale is re-estimated, so its own errors compare only within the step)
+    # every step is scored with the one loss of the loop (_robust_loss), so the errors before
+    # and after compare directly
     for step in steps:
         if step.result is not None:
             step.reported_error = first_scorer.error(step.result.held_out)
