@@ -31,13 +31,11 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from dragline_sim.errors import ConfigError
 from dragline_sim.loop import residuals as residual_analysis
 from dragline_sim.loop.dataset import MIN_ROWS_FOR_EFFECTS, MeasuredDataset
 from dragline_sim.loop.fit import (
-    SQUARED,
     Fit,
     Loss,
     fit,
@@ -46,7 +44,9 @@ from dragline_sim.loop.fit import (
     robust_sigma,
     standardised,
 )
-from dragline_sim.loop.model import Effect, Effects, LoopModel, Parameter, as_effects
+from dragline_sim.loop.model import Effects, LoopModel, as_effects
+from dragline_sim.loop.scoring import Scorer, robust_loss, wilcoxon_p
+from dragline_sim.loop.unexplained import remaining_structure
 
 NONE_SUPPORTED = "none supported"
 TOO_FEW_ROWS = "too few rows"
@@ -405,151 +405,6 @@ def _separation_text(model: LoopModel, names: list[str]) -> str:
     return "a measurement would separate them: " + "; ".join(observables)
 
 
-# --- scoring --------------------------------------------------------------------------------
-
-
-def _wilcoxon_p(reference: np.ndarray, candidate: np.ndarray) -> float:
-    """One-sided: the candidate's per-row losses are lower than the reference's."""
-    diff = reference - candidate  # > 0 where the candidate is better
-    diff = diff[np.isfinite(diff) & (diff != 0)]
-    if len(diff) < 3:
-        return 1.0
-    return float(stats.wilcoxon(diff, alternative="greater").pvalue)
-
-
-@dataclass(frozen=True)
-class _Scorer:
-    """Held-out predictions turned into per-row losses and the dataset's metric."""
-
-    data: MeasuredDataset
-    scale: np.ndarray
-    loss: Loss
-
-    def losses(self, prediction: np.ndarray) -> np.ndarray:
-        return self.loss.per_row(standardised(prediction, self.data.observed, self.scale))
-
-    def error(self, prediction: np.ndarray) -> float:
-        """The metric on the standardised residuals under the loss (the plain metric when
-        rows are weighted alike and the loss is squared)."""
-        if np.allclose(self.scale, 1.0) and self.loss.kind == "squared":
-            return self.data.error(prediction)
-        q = self.losses(prediction)
-        if self.data.metric == "rmse":
-            return float(np.sqrt(np.mean(q)))
-        return float(100.0 * np.mean(np.sqrt(q)) / np.mean(np.abs(self.data.observed)))
-
-    def evaluate(self, model: LoopModel, effects: Effects):
-        """(in-sample fit, held-out predictions, held-out error, per-row held-out losses)"""
-        fitted = fit(model, self.data, effects, scale=self.scale, loss=self.loss)
-        held = held_out_predictions(model, self.data, effects, scale=self.scale, loss=self.loss,
-                                    start=fitted.params)  # fmt: skip
-        return fitted, held, self.error(held), self.losses(held)
-
-
-def _robust_loss(model, data, scale, names, rule) -> Loss:
-    """The loss of the whole loop: squared, or (``rule.loss == "huber"``) Huber's at a robust
-    scale of the noise, estimated once: sigma0 from the baseline's residuals (1.4826 MAD about
-    their median), then a Huber fit at sigma0 of the richest model the library allows (every
-    effect together, where ``combinable`` and the rows allow it) and the MAD of its residuals,
-    the smaller of the two kept (an effect the baseline lacks inflates sigma0, a poorly
-    determined rich model sigma1). Every step is scored on this one scale."""
-    if rule.loss == "squared":
-        return SQUARED
-    baseline = fit(model, data, (), scale=scale)
-    sigma0 = robust_sigma(standardised(baseline.prediction, data.observed, scale))
-    richest: Effects = tuple(names)
-    if not model.combinable(richest) or len(model.free_parameters(richest)) + 2 > len(data):
-        return Loss("huber", sigma0)
-    rich = fit(model, data, richest, scale=scale, loss=Loss("huber", sigma0))
-    sigma1 = robust_sigma(standardised(rich.prediction, data.observed, scale))
-    return Loss("huber", min(sigma0, sigma1))
-
-
-# --- empirical terms for unexplained structure ----------------------------------------------
-
-
-class _EmpiricalTerm(LoopModel):
-    """The final model plus a polynomial in one variable (degree 0: an offset; 1: a line; 2:
-    a parabola): what closing a residual structure without a physical effect would gain."""
-
-    def __init__(self, inner: LoopModel, variable: str, degree: int, values: np.ndarray,
-                 residual_span: float, predicted: bool) -> None:  # fmt: skip
-        self.inner = inner
-        self.name = inner.name
-        self.description = inner.description
-        self.declared = inner.declared
-        self.variable, self.degree, self.predicted = variable, degree, predicted
-        self.centre = float(np.mean(values))
-        self.width = float(np.ptp(values)) or 1.0
-        bound = 10.0 * max(residual_span, 1e-12)
-        term = Effect(
-            "empirical",
-            f"an empirical polynomial of degree {degree} in {variable}",
-            tuple(Parameter(f"empirical_c{k}", 0.0, -bound, bound) for k in range(degree + 1)),
-        )
-        self.effects = (*inner.effects, term)
-
-    def combinable(self, effects):
-        return self.inner.combinable(tuple(e for e in effects if e != "empirical"))
-
-    def predict(self, conditions, params, effects):
-        own = tuple(e for e in effects if e != "empirical")
-        base = np.asarray(self.inner.predict(conditions, params, own), float)
-        if "empirical" not in effects:
-            return base
-        x = base if self.predicted else np.asarray(conditions[self.variable], float)
-        t = (x - self.centre) / self.width
-        return base + sum(params[f"empirical_c{k}"] * t**k for k in range(self.degree + 1))
-
-
-def _empirical_gain(model, data, scorer, final, final_error, variable, statistic, values,
-                    predicted) -> float:  # fmt: skip
-    """1 - (held-out error with an empirical term in ``variable``) / (without it)."""
-    from dataclasses import replace
-
-    from dragline_sim.loop.dataset import Column
-
-    degree = {"bias": 0, "trend": 1, "curvature": 2}[statistic]
-    span = float(np.ptp(data.observed - final.prediction)) or 1.0
-    wrapped = _EmpiricalTerm(model, variable, degree, values, span, predicted)
-    if not predicted and variable not in data.condition_values():  # the order column
-        column = Column(variable, data.unit_of(variable))
-        data = replace(data, conditions=(*data.conditions, column))
-    _, _, error, _ = _Scorer(data, scorer.scale, scorer.loss).evaluate(
-        wrapped, (*final.effects, "empirical")
-    )
-    return 1.0 - error / final_error if final_error > 0 else 0.0
-
-
-def _remaining_structure(model, data, scorer, final, final_error, rule, variables, predicted_name):
-    """(unexplained, noise) structure of the final model's standardised residuals."""
-    z = (data.observed - final.prediction) / scorer.scale
-    summary = residual_analysis.structure(z, variables, rule.alpha)
-    unexplained, noise = [], []
-    if summary["bias_p_holm"] < rule.alpha:
-        unexplained.append({"variable": "all rows", "statistic": "bias", "p": summary["bias_p"],
-                            "p_holm": summary["bias_p_holm"], "_values": None})  # fmt: skip
-    for name, entry in summary["variables"].items():
-        for flag in entry["flags"]:
-            item = {"variable": name, "statistic": flag, "p": entry[f"{flag}_p"],
-                    "p_holm": entry[f"{flag}_p_holm"], "_values": variables[name]}  # fmt: skip
-            (noise if flag == "spread" else unexplained).append(item)
-    for item in unexplained:
-        values = item.pop("_values")
-        if item["statistic"] == "bias":  # an offset: degree 0, whatever the variable
-            variable, values, predicted = predicted_name, final.prediction, True
-        else:
-            variable, predicted = item["variable"], item["variable"] == predicted_name
-        item["empirical_gain"] = _empirical_gain(
-            model, data, scorer, final, final_error, variable, item["statistic"], values,
-            predicted,
-        )
-    for item in noise:
-        item.pop("_values")
-        item["empirical_gain"] = None
-    return summary, unexplained, noise
-
-
 # --- refinements of the greedy selection ---------------------------------------------------
 
 
@@ -601,7 +456,7 @@ def _ties(model, scorer, final: Fit, final_losses, names, rule, say) -> dict[str
             if not model.combinable(effects):
                 continue
             trial = _evaluated(model, scorer, into, effects)
-            if trial.held_out_error < error_without and _wilcoxon_p(
+            if trial.held_out_error < error_without and wilcoxon_p(
                 trial.losses, final_losses
             ) >= rule.alpha:
                 ties[effect].append(trial)
@@ -659,8 +514,8 @@ def run_loop(
                           closures=closures)  # fmt: skip
 
     current: Effects = ()
-    loss = _robust_loss(model, data, scale, names, rule)
-    scorer = first_scorer = _Scorer(data, scale, loss)
+    loss = robust_loss(model, data, scale, names, rule)
+    scorer = first_scorer = Scorer(data, scale, loss)
     start, start_held, start_error, start_losses = scorer.evaluate(model, current)
     baseline, baseline_held, baseline_error = start, start_held, start_error
     say(f"baseline: held-out {data.metric} {baseline_error:.4g}, AICc {baseline.aicc:.2f}")
@@ -677,7 +532,7 @@ def run_loop(
         candidates = []
         for name, combo in combos:
             fitted, held, error, losses = scorer.evaluate(model, combo)
-            p = _wilcoxon_p(start_losses, losses)
+            p = wilcoxon_p(start_losses, losses)
             reasons = []
             if not error <= (1.0 - rule.min_improvement) * start_error:
                 reasons.append(
@@ -719,7 +574,7 @@ def run_loop(
     structure_before = residual_analysis.structure(
         (observed - baseline.prediction) / scale, with_prediction(baseline.prediction), rule.alpha
     )
-    structure_after, unexplained, noise = _remaining_structure(
+    structure_after, unexplained, noise = remaining_structure(
         model, data, scorer, final, final_error, rule, with_prediction(final.prediction),
         predicted_name,
     )
