@@ -24,19 +24,20 @@ holding every pair processed before, then :class:`BagError` (:class:`ReplayInter
 signal) says why, how far it got (pairs, the last pair's stamp, the input message) and where
 the output is. ``resume=True`` (``--resume``) continues such an output after its last complete
 pair; a replay that stops before its first pair removes the output it created.
+
+The input side (signals, decoding) is :mod:`.replay_input`, the output side (the results
+bag, reading it back, swapping a rebuilt one in) :mod:`.replay_output`.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import shutil
 import signal
-import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Collection, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,15 +46,21 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from tqdm import tqdm
 
 from dragline_perception import interfaces
-from dragline_perception.bags import convert
 from dragline_perception.bags.errors import BagError, ReplayInterrupted
 from dragline_perception.bags.frames import BagTopics, FramePair, PairSettings, StereoPairs
-from dragline_perception.bags.reading import BASELINE_KEY, BagMessage, BagReader, bag_custom_data
+from dragline_perception.bags.reading import BASELINE_KEY, BagReader, bag_custom_data
+from dragline_perception.bags.replay_input import DecodingReader, Signalled, StopSignals
+from dragline_perception.bags.replay_output import (
+    OUTPUT_TOPICS,
+    PairRecords,
+    ResultsOutput,
+    first_missing,
+    kept_pairs,
+    swap_in,
+)
 from dragline_perception.config import BACKENDS, DEVICES, MATCHERS, PipelineConfig
-from dragline_perception.images import COMPRESSED_TYPE, IMAGE_TYPE, ImageError, decode_image
 from dragline_perception.pipeline import StereoPipeline, StereoResult, build_pipeline
 from dragline_perception.results import DetectionArray, MatchedObjectArray
-from dragline_sim.files import fsync_folder
 
 __all__ = [
     "OUTPUT_TOPICS",
@@ -66,16 +73,8 @@ __all__ = [
     "replay",
 ]
 
-OUTPUT_TOPICS = {
-    "left": ("/dragline/left/detections", "dragline_perception/msg/DetectionArray"),
-    "matched": ("/dragline/matched_objects", "dragline_perception/msg/MatchedObjectArray"),
-    "right": ("/dragline/right/detections", "dragline_perception/msg/DetectionArray"),
-}
 RIG_FRAME_ID = "stereo_rig"
 
-#: One pair's results by key of :data:`OUTPUT_TOPICS`: ``left`` and ``right``
-#: :class:`DetectionArray`, ``matched`` :class:`MatchedObjectArray`.
-PairRecords = dict[str, DetectionArray | MatchedObjectArray]
 
 
 @dataclass
@@ -159,154 +158,6 @@ def pair_records(
     }
 
 
-class _StopSignals:
-    """SIGINT and SIGTERM become a request to stop at the next safe point (before the next input
-    message is taken, never inside a write); a second signal stops at once. Handlers are only
-    installed from the main thread, and the previous ones are put back on exit."""
-
-    def __init__(self) -> None:
-        self.received: tuple[str, int] | None = None
-        self._previous: dict[int, Any] = {}
-
-    def __enter__(self) -> _StopSignals:
-        if threading.current_thread() is threading.main_thread():
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                self._previous[signum] = signal.signal(signum, self._handle)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for signum, previous in self._previous.items():
-            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
-
-    def _handle(self, signum: int, frame: object) -> None:
-        if self.received is not None:
-            raise KeyboardInterrupt
-        self.received = (signal.Signals(signum).name, signum)
-
-
-class _Signalled(Exception):
-    """Raised at a safe point after a stop signal."""
-
-
-class _DecodingReader:
-    """The input reader as :class:`StereoPairs` sees it: stops at a stop signal, and decodes
-    each camera's compressed images as they are read, with the node's decoder; the pairing then
-    gets its pixels as an ``rgb8`` Image. One that is empty or undecodable is passed on
-    unchanged and the pairing skips and counts it (``undecodable_image``), as it does a bad raw
-    image. A camera's images are those of the first of its topics seen, as there."""
-
-    def __init__(
-        self, reader: BagReader, topics: BagTopics, typestore: Any, signals: _StopSignals
-    ) -> None:
-        self.reader = reader
-        self.counts = reader.counts
-        self._typestore = typestore
-        self._signals = signals
-        self._camera = {
-            topic: side
-            for side in ("left", "right")
-            for topic in (topics.image(side), topics.image(side) + "/compressed")
-        }
-        self._chosen: dict[str, str] = {}
-
-    def messages(self, topics: Collection[str]) -> Iterator[BagMessage]:
-        for message in self.reader.messages(topics):
-            if self._signals.received is not None:
-                raise _Signalled
-            side = self._camera.get(message.topic)
-            if side is not None and message.msgtype == COMPRESSED_TYPE:
-                if self._chosen.setdefault(side, message.topic) == message.topic:
-                    message = self._decoded(message)
-            elif side is not None and message.msgtype == IMAGE_TYPE:
-                self._chosen.setdefault(side, message.topic)
-            yield message
-
-    def _decoded(self, message: BagMessage) -> BagMessage:
-        msg = message.message
-        try:
-            rgb = decode_image(msg, compressed=True)
-        except ImageError:
-            # one damaged frame in a recording the user cannot fix: passed on as it is, so the
-            # pairing refuses it as ``undecodable_image``, skips its pair and counts it (a stop
-            # here would stop every resume at the same frame)
-            return message
-        height, width = rgb.shape[:2]
-        image = self._typestore.types[IMAGE_TYPE](
-            header=msg.header, height=height, width=width, encoding="rgb8", is_bigendian=0,
-            step=3 * width, data=rgb.reshape(-1),
-        )
-        return BagMessage(message.topic, IMAGE_TYPE, message.log_time_ns, image)
-
-
-class _Output:
-    """The results bag being written: one pair's three messages at a time."""
-
-    def __init__(self, writer: Writer, typestore: Any) -> None:
-        self.writer = writer
-        self.typestore = typestore
-        self.connections = {
-            key: writer.add_connection(topic, msgtype, typestore=typestore)
-            for key, (topic, msgtype) in OUTPUT_TOPICS.items()
-        }
-
-    def write(self, records: PairRecords) -> None:
-        for key, connection in self.connections.items():
-            array = records[key]
-            msg = (
-                convert.matched_array_message(self.typestore, array)
-                if isinstance(array, MatchedObjectArray)
-                else convert.detection_array_message(self.typestore, array)
-            )
-            data = self.typestore.serialize_cdr(msg, connection.msgtype)
-            self.writer.write(connection, array.header.stamp_ns, data)
-
-
-def kept_pairs(output_mcap: Path) -> list[PairRecords]:
-    """The complete pairs of a results MCAP, in the order written: each pair's ``left``,
-    ``matched`` and ``right`` results. Read in file order with :class:`BagReader`, so a file
-    cut short (a killed replay) gives the complete pairs before the cut; a pair missing one of
-    its messages, and everything after it, is left out."""
-    by_topic = {topic: key for key, (topic, _) in OUTPUT_TOPICS.items()}
-    records: list[tuple[str, DetectionArray | MatchedObjectArray]] = []
-    with BagReader(output_mcap) as reader:
-        try:
-            for message in reader.messages(list(by_topic)):
-                key = by_topic[message.topic]
-                read = (
-                    convert.matched_array_from_message if key == "matched"
-                    else convert.detection_array_from_message
-                )
-                records.append((key, read(message.message)))
-        except BagError:
-            pass  # the messages before the damage are what a killed replay kept
-    pairs = []
-    for start in range(0, len(records) - 2, 3):
-        triple = records[start : start + 3]
-        if [key for key, _ in triple] != list(OUTPUT_TOPICS):
-            break
-        pair = dict(triple)
-        if pair["left"].header.stamp_ns != pair["matched"].header.stamp_ns:
-            break
-        pairs.append(pair)
-    return pairs
-
-
-def _first_missing(folder: Path) -> Path:
-    """The outermost folder of ``folder``'s path that does not exist yet (what writing creates)."""
-    missing = folder
-    while not missing.parent.exists():
-        missing = missing.parent
-    return missing
-
-
-def _swap_in(new: Path, folder: Path) -> None:
-    """Put a closed rosbag2 folder's files over ``folder``'s, the MCAP first: each rename is
-    atomic, so ``folder`` always holds a complete MCAP."""
-    for name in (f"{folder.name}.mcap", "metadata.yaml"):
-        os.replace(new / name, folder / name)
-    fsync_folder(folder)
-
-
 def replay(
     input_bag: str | Path,
     output: str | Path,
@@ -361,18 +212,18 @@ def replay(
     stopped: BaseException | None = None
     scratch = folder.parent / f".{folder.name}.resume.tmp"
     target = scratch / folder.name if existed else folder
-    created = _first_missing(target)
+    created = first_missing(target)
     try:
-        with _StopSignals() as signals, BagReader(input_bag) as reader:
+        with StopSignals() as signals, BagReader(input_bag) as reader:
             if existed:
                 shutil.rmtree(scratch, ignore_errors=True)
             pairs = StereoPairs(
-                _DecodingReader(reader, topics, typestore, signals), topics, pair_settings
+                DecodingReader(reader, topics, typestore, signals), topics, pair_settings
             )
             bar = tqdm(total=pairs.expected_pairs(), unit="pair", desc="replay",
                        disable=not progress)
             with Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-                out = _Output(writer, typestore)
+                out = ResultsOutput(writer, typestore)
                 for records in kept:
                     out.write(records)
                     _count_records(summary, records)
@@ -386,10 +237,10 @@ def replay(
                     bar.close()
             summary.dropped, summary.notes = dict(pairs.dropped), dict(pairs.notes)
             summary.messages_read = reader.messages_read
-            if isinstance(stopped, _Signalled | KeyboardInterrupt):
+            if isinstance(stopped, Signalled | KeyboardInterrupt):
                 stopped = signals.received or ("SIGINT", int(signal.SIGINT))
         if existed:
-            _swap_in(target, folder)
+            swap_in(target, folder)
     except BaseException:
         if not existed and created.exists():
             shutil.rmtree(created)  # a failed start removes what it created, nothing else
@@ -410,7 +261,7 @@ def replay(
 def _run(
     pairs: StereoPairs,
     pipeline: StereoPipeline,
-    out: _Output,
+    out: ResultsOutput,
     kept: list[PairRecords],
     summary: ReplaySummary,
     rejected: Counter[str],
@@ -509,8 +360,12 @@ def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
     default = PipelineConfig()
     parser.add_argument("--model", type=Path, default=None,
                         help="DragNet checkpoint (default: the bundled models/dragnet.pt)")
-    parser.add_argument("--backend", choices=BACKENDS, default=default.backend,
-                        help="inference backend; auto: the fastest measured (default auto)")
+    # offline, results must not depend on which backend won a timing race at start-up
+    # (backends agree to float rounding, not bitwise): eager unless asked; the node's default
+    # is auto
+    parser.add_argument("--backend", choices=BACKENDS, default="eager",
+                        help="inference backend (default eager, reproducible; auto: the fastest "
+                        "measured at start, as the node does)")
     parser.add_argument("--device", choices=DEVICES, default=default.device)
     parser.add_argument("--threads", type=int, default=default.num_threads,
                         help="torch / OpenCV CPU threads (default 0: all cores but one)")
