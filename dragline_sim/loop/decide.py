@@ -563,7 +563,10 @@ def run_loop(
         if len(chosen.effects) > 1:
             _improve_by_swaps(model, scorer, step, remaining, say)
         current = step.result.effects
-        start, start_held, start_error, start_losses = scorer.evaluate(model, current)
+        # the step's result was scored with the loop's one loss already: no refit
+        result = step.result
+        start, start_held = result.fit, result.held_out
+        start_error, start_losses = result.held_out_error, result.losses
     final = start
     # every step is scored with the one loss of the loop (_robust_loss), so the errors before
     # and after compare directly
