@@ -49,6 +49,17 @@ _TMP_SUFFIX = ".tmp"
 _fault_hook: Callable[[str, Path], None] | None = None
 
 
+def _mode_for(path: Path) -> int:
+    """The permissions the file should end with: those of the file it replaces, or what a
+    plain ``open(path, "w")`` would give (``0o666`` less the umask; ``mkstemp`` gives 0600)."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def fsync_folder(folder: str | Path) -> None:
     """Force a folder's entries (a rename, a new file) to disk."""
     try:
@@ -84,6 +95,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield tmp
         if not tmp.exists():
             raise FileNotFoundError(f"nothing was written to the temporary file for {path}")
+        os.chmod(tmp, _mode_for(path))
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         if _fault_hook is not None:

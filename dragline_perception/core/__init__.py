@@ -9,6 +9,7 @@ importing each other (``test/test_package_layers.py`` checks this).
 from dragline_perception.core.boxes import (
     BoxError,
     box_area,
+    group_overlapping,
     pairwise_intersection,
     pairwise_ioa,
     pairwise_iou,
@@ -20,6 +21,7 @@ __all__ = [
     "BoxError",
     "ImageDetections",
     "box_area",
+    "group_overlapping",
     "pairwise_intersection",
     "pairwise_ioa",
     "pairwise_iou",

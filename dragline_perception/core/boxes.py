@@ -13,7 +13,14 @@ import numpy as np
 
 from dragline_perception.errors import PerceptionError
 
-__all__ = ["BoxError", "box_area", "pairwise_intersection", "pairwise_ioa", "pairwise_iou"]
+__all__ = [
+    "BoxError",
+    "box_area",
+    "group_overlapping",
+    "pairwise_intersection",
+    "pairwise_ioa",
+    "pairwise_iou",
+]
 
 
 class BoxError(PerceptionError, ValueError):
@@ -74,3 +81,41 @@ def pairwise_ioa(anchors: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     return _safe_divide(
         intersection, np.broadcast_to(box_area(anchors)[:, None], intersection.shape)
     )
+
+
+def group_overlapping(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
+    """Class-agnostic grouping of boxes on one object: per box, the index of its group's lead.
+
+    Greedy by descending score (ties keep input order): the best box not yet in a group
+    leads a new one and takes in every lower-scoring box not yet in a group whose IoU with
+    it is ``>= iou_threshold``, whatever their classes. The same rule as
+    :func:`dragline_perception.detection.postprocess.merge_across_classes` (with no score
+    cap), which keeps only the leads; here every member keeps its box, so a member that lies
+    on a neighbouring object still shows it. A box's group depends only on the boxes scoring
+    above it, so cutting the boxes at any score threshold leaves the groups of those kept.
+
+    Args:
+        boxes: ``(N, 4)`` xyxy; scores: ``(N,)``.
+        iou_threshold: in (0, 1].
+
+    Returns:
+        ``(N,)`` int64: the index (into ``boxes``) of each box's group lead; a lead is its own.
+    """
+    if not 0 < iou_threshold <= 1:
+        raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold}")
+    boxes = _as_boxes(boxes, "boxes")
+    scores = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if len(scores) != len(boxes):
+        raise BoxError(f"{len(boxes)} boxes but {len(scores)} scores")
+    lead = np.full(len(boxes), -1, dtype=np.int64)
+    if len(boxes) == 0:
+        return lead
+    order = np.argsort(-scores, kind="stable")
+    overlaps = pairwise_iou(boxes, boxes) >= iou_threshold
+    for index in order:
+        if lead[index] >= 0:
+            continue
+        members = overlaps[index] & (lead < 0)
+        members[index] = True
+        lead[members] = index
+    return lead

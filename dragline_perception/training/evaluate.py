@@ -48,15 +48,22 @@ SAFETY_THRESHOLD_GRID = (
     *(round(0.001 * k, 3) for k in range(1, 50)),
     *(round(0.01 * k, 2) for k in range(5, 51)),
 )
+#: IoU with an alarm's lead box at which a detection is taken as the same object, whatever
+#: its class (:mod:`dragline_perception.evaluation.alarms`): the VOC rule's own 0.5, at which
+#: a box would count as a detection of the object the lead box is on
+ALARM_GROUP_IOU = 0.5
 
 
 def operating_point(
     truth, detections, score_threshold: float, iou_threshold: float = 0.5,
-    count_difficult: bool = False, class_names=None,
+    count_difficult: bool = False, class_names=None, alarm_group_iou: float | None = None,
 ) -> dict:
     """Detection rate, mean class accuracy, mean precision and mean recall at one threshold,
-    and per class (``by_class``: objects, detection rate as any class, precision)."""
+    and per class (``by_class``: objects, detection rate as any class, precision). With
+    ``alarm_group_iou``, also ``alarms``: precision when duplicates on one object are one
+    alarm (:func:`dragline_perception.evaluation.alarms.alarm_precision`)."""
     from dragline_perception.evaluation._common import plain
+    from dragline_perception.evaluation.alarms import alarm_precision
     from dragline_perception.evaluation.metrics import confusion_matrix
 
     extra = {} if class_names is None else {"class_names": class_names}
@@ -80,6 +87,10 @@ def operating_point(
             for index, name in enumerate(result.class_names)
             if result.present[index]
         },
+        **({} if alarm_group_iou is None else {"alarms": alarm_precision(
+            truth, detections, score_threshold, alarm_group_iou, iou_threshold,
+            count_difficult, **extra,
+        ).as_dict()}),
     }  # fmt: skip
 
 
@@ -173,13 +184,15 @@ def evaluate_detector(
     progress: bool = True,
     extra_thresholds: Sequence[float] = (),
     settings=None,
+    alarm_group_iou: float | None = None,
 ) -> dict:
     """Run ``detector`` over ``samples`` and compute the figures; write them to ``out_dir``.
 
     ``operating_points`` holds the figures at :data:`OPERATING_POINTS` and at each of
     ``extra_thresholds`` (e.g. a safety threshold chosen on other scenes). ``settings``: the
     :class:`PostprocessSettings` to detect with (the detector's own when None); its
-    ``score_threshold`` must not exceed the lowest threshold reported.
+    ``score_threshold`` must not exceed the lowest threshold reported. ``alarm_group_iou``:
+    each operating point also gets its alarm precision (see :func:`operating_point`).
     """
     from dragline_perception.evaluation._common import plain
     from dragline_perception.evaluation.metrics import (
@@ -233,7 +246,9 @@ def evaluate_detector(
             for t in OPERATING_POINTS
         },
         "operating_points": [
-            operating_point(truth, detections, t, iou_threshold, count_difficult, names)
+            operating_point(
+                truth, detections, t, iou_threshold, count_difficult, names, alarm_group_iou
+            )
             for t in sorted({*OPERATING_POINTS, *extra_thresholds})
         ],
     }

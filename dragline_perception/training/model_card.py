@@ -14,6 +14,7 @@ import tomllib
 from pathlib import Path
 
 from dragline_perception.training.evaluate import (
+    ALARM_GROUP_IOU,
     SAFETY_DETECTION_RATE,
     SAFETY_THRESHOLD_GRID,
     THESIS_FIGURES,
@@ -29,6 +30,8 @@ VALIDATION_SEED = 1
 #: the validation scenes: picked at the bare 99 %, a threshold reached 98.83 % and 98.98 % on
 #: the test set (300 and 1,000 validation scenes; docs/dragnet_eval/small_anchors_ab/)
 SAFETY_CONFIDENCE = 0.95
+#: the mean alarm precision an operator can keep the safety point on (issue 24)
+ALARM_PRECISION_TARGET = 0.80
 
 
 def _training_summary(run_dir: Path) -> dict:
@@ -167,22 +170,56 @@ def _calibrated_safety(metrics: dict) -> list[str]:
         f"{pct(old.get('test_detection_rate_lower_bound'))}, precision "
         f"{pct(old['test']['precision'])}).",
         "",
+        *_alarms(old["test"], test),
         "Both safety operating points on the test set, by class (detection rate as any class; "
-        "precision of the class's detections):",
+        "precision of the class's detections, and of the alarms it leads):",
         "",
         f"| class | objects | detection rate @ {old['score_threshold']:g} | precision @ "
         f"{old['score_threshold']:g} | detection rate @ calibrated {new['score_threshold']:g} "
-        f"| precision @ calibrated {new['score_threshold']:g} |",
-        "|---|---|---|---|---|---|",
+        f"| precision @ calibrated {new['score_threshold']:g} | alarm precision @ calibrated "
+        f"{new['score_threshold']:g} |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, row in old["test"]["by_class"].items():
         cal = test["by_class"][name]
+        alarm = test.get("alarms", {}).get("by_class", {}).get(name, {})
         lines.append(
             f"| {name} | {row['objects']} | {pct(row['detection_rate'])} | "
             f"{pct(row['precision'])} | {pct(cal['detection_rate'])} | "
-            f"{pct(cal['precision'])} |"
+            f"{pct(cal['precision'])} | {pct(alarm.get('precision'))} |"
         )
     return [*lines, ""]
+
+
+def _alarms(old_test: dict, test: dict) -> list[str]:
+    """Precision when the detections on one object are one alarm (evaluation/alarms.py)."""
+    alarms, old = test.get("alarms"), old_test.get("alarms")
+    if alarms is None:
+        return []
+    pct = lambda v: "-" if v is None else f"{100 * v:.2f} %"  # noqa: E731
+    met = "met" if alarms["mean_precision"] >= ALARM_PRECISION_TARGET else "not met"
+    return [
+        f"**Alarms.** At that point many detections are further boxes on an object already "
+        "found: another class read on it, or a shifted box of its own class. Grouped into "
+        f"alarms (class-agnostic: every detection at IoU >= {alarms['group_iou']:g} with "
+        "a better one is one of its alternatives, keeping its box and class; "
+        "`dragline_perception/evaluation/alarms.py`), the same "
+        f"{alarms['detections']} detections are {alarms['alarms']} alarms, and the mean "
+        f"alarm precision is **{pct(alarms['mean_precision'])}** (pooled "
+        f"{pct(alarms['pooled_precision'])}; target {100 * ALARM_PRECISION_TARGET:.0f} %: "
+        f"{met}) at the same detection rate, which grouping does not change "
+        "(objects are assigned to detections as in the confusion matrix). What grouping costs: "
+        f"{alarms['alarms_on_several_objects']} alarms are right on two or more objects, and "
+        f"{alarms['objects_by_alternative']} objects are found by an alarm's alternative, "
+        "not its lead (its class is then another object's)."
+        + (
+            ""
+            if old is None
+            else f" Uncalibrated point: {pct(old['mean_precision'])} over {old['alarms']} "
+            "alarms."
+        ),
+        "",
+    ]
 
 
 def write_model_card(
@@ -358,6 +395,7 @@ def main(argv=None) -> int:
     metrics = evaluate_detector(
         detector, test_scenes, args.eval_dir, args.score_threshold,
         progress=False, extra_thresholds=() if threshold is None else (threshold,),
+        alarm_group_iou=ALARM_GROUP_IOU,
     )  # fmt: skip
 
     def lower_bound(point):
@@ -402,6 +440,7 @@ def main(argv=None) -> int:
     calibrated_test = evaluate_detector(
         detector, test_scenes, None, args.score_threshold, progress=False, settings=calibrated,
         extra_thresholds=() if calibrated_threshold is None else (calibrated_threshold,),
+        alarm_group_iou=ALARM_GROUP_IOU,
     )  # fmt: skip
     metrics["calibrated_safety_operating_point"] = {
         **safety_point(

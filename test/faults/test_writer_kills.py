@@ -132,3 +132,22 @@ def test_output_names_that_leave_the_folder_are_refused(name: str) -> None:
 def test_plain_output_names_pass() -> None:
     for name in ("tiny", "newlands_payloads", "run-2.5", "A1"):
         assert check_output_name(name) == name
+
+
+def test_atomic_files_get_the_permissions_a_plain_open_would(tmp_path: Path) -> None:
+    """mkstemp's temporary file is 0600; what it is renamed to must not be."""
+    import os
+
+    from dragline_sim.files import write_text
+
+    umask = os.umask(0o022)
+    try:
+        fresh = write_text(tmp_path / "fresh.txt", "a")
+        assert fresh.stat().st_mode & 0o777 == 0o644
+        kept = tmp_path / "kept.txt"
+        kept.write_text("old")
+        kept.chmod(0o640)
+        write_text(kept, "new")
+        assert kept.stat().st_mode & 0o777 == 0o640 and kept.read_text() == "new"
+    finally:
+        os.umask(umask)

@@ -56,3 +56,35 @@ def test_card_describes_the_training_run(card):
 def load_model_step() -> int:
     payload = torch.load(BUNDLED_MODEL, map_location="cpu", weights_only=True)
     return int(payload["step"])
+
+
+def test_card_alarm_precision_is_the_models_and_meets_the_target(card):
+    """The calibrated safety point's alarm figures re-evaluated (issue 24: an alarm precision
+    of at least 80 % at a 99 % detection rate on the test scenes)."""
+    from dataclasses import replace
+
+    from dragline_perception.detection.postprocess import ScoreCalibration
+    from dragline_perception.training.evaluate import ALARM_GROUP_IOU
+    from dragline_perception.training.model_card import ALARM_PRECISION_TARGET
+
+    torch.set_num_threads(2)
+    held_out = card["held_out"]
+    point = held_out["calibrated_safety_operating_point"]
+    threshold = point["score_threshold"]
+    assert threshold is not None
+    detector = Detector(load_model(BUNDLED_MODEL), "eager", "cpu")
+    settings = replace(
+        detector.settings,
+        calibration=ScoreCalibration.from_dict(point["calibration"]),
+        score_threshold=point["post_processing_score_threshold"],
+    )
+    figures = evaluate_detector(
+        detector, held_out_scenes(held_out["images"]), progress=False, settings=settings,
+        extra_thresholds=[threshold], alarm_group_iou=ALARM_GROUP_IOU,
+    )  # fmt: skip
+    (found,) = [p for p in figures["operating_points"] if p["score_threshold"] == threshold]
+    alarms = found["alarms"]
+    assert alarms == point["test"]["alarms"]
+    assert found["detection_rate"] == pytest.approx(point["test"]["detection_rate"], abs=1e-12)
+    assert found["detection_rate"] >= 0.99
+    assert alarms["mean_precision"] >= ALARM_PRECISION_TARGET
