@@ -34,7 +34,9 @@ BACKENDS = ("auto", "eager", "torchscript", "opencv")
 """``auto``: the fastest of the backends tried at build time (see ``build_pipeline``)."""
 DEVICES = ("auto", "cpu", "cuda")
 MATCHERS = ("iou", "epipolar")
-MODEL_FIELDS = ("model_path", "backend", "device", "num_threads", "input_size")
+MODEL_FIELDS = (
+    "model_path", "backend", "device", "num_threads", "input_size", "score_calibration",
+)  # fmt: skip
 """Fields that need the network loaded again; a change of any other field reuses it."""
 
 
@@ -49,7 +51,12 @@ class PipelineConfig:
         num_threads: torch / OpenCV CPU threads (process-wide); 0: all cores but one, which
             is left to DDS and image decoding.
         input_size: square network input, pixels; 0: the checkpoint's.
-        score_threshold: detections scoring below it are dropped, in post-processing.
+        score_calibration: ``""``: raw sigmoid scores; ``"card"``: the per-class calibration
+            in the model's card (``model_card.json`` beside the checkpoint), whose scores the
+            card's calibrated safety operating point is a threshold on; or the path of a
+            JSON file holding ``{"slopes": [...], "intercepts": [...]}`` or such a card.
+        score_threshold: detections scoring below it are dropped, in post-processing (on
+            calibrated scores when ``score_calibration`` is set).
         iou_threshold: least IoU of a left/right match.
         matcher: "iou" (the thesis's) or "epipolar".
         min_range_m, max_range_m: the ranges the epipolar matcher searches.
@@ -64,6 +71,7 @@ class PipelineConfig:
     device: str = "auto"
     num_threads: int = 0
     input_size: int = 0
+    score_calibration: str = ""
     score_threshold: float = 0.5
     iou_threshold: float = 0.5
     matcher: str = "iou"
@@ -76,6 +84,7 @@ class PipelineConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model_path", str(self.model_path or ""))
+        object.__setattr__(self, "score_calibration", str(self.score_calibration or ""))
         checks = [
             (self.backend in BACKENDS, f"backend must be one of {BACKENDS}, got {self.backend!r}"),
             (self.device in DEVICES, f"device must be one of {DEVICES}, got {self.device!r}"),

@@ -371,6 +371,10 @@ def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:
                         help="torch / OpenCV CPU threads (default 0: all cores but one)")
     parser.add_argument("--input-size", type=int, default=default.input_size,
                         help="network input side, pixels (default 0: the checkpoint's)")
+    parser.add_argument("--score-calibration", default=default.score_calibration,
+                        help="per-class score calibration: 'card' (the model card's; its "
+                        "calibrated safety point is a --score-threshold on these scores) or a "
+                        "JSON file (default: raw scores)")
     parser.add_argument("--score-threshold", type=float, default=default.score_threshold)
     parser.add_argument("--iou-threshold", type=float, default=default.iou_threshold)
 
@@ -384,6 +388,7 @@ def pipeline_config(args: argparse.Namespace, **fields: Any) -> PipelineConfig:
         device=args.device,
         num_threads=max(0, args.threads),
         input_size=args.input_size,
+        score_calibration=args.score_calibration,
         score_threshold=args.score_threshold,
         iou_threshold=args.iou_threshold,
         **fields,

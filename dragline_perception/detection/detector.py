@@ -30,7 +30,11 @@ import torch
 from dragline_perception.config import PipelineConfig, cpu_threads
 from dragline_perception.core.detections import ImageDetections
 from dragline_perception.detection.model import DragNet, build_dragnet, load_model
-from dragline_perception.detection.postprocess import PostprocessSettings, postprocess
+from dragline_perception.detection.postprocess import (
+    PostprocessSettings,
+    ScoreCalibration,
+    postprocess,
+)
 from dragline_perception.detection.preprocess import images_to_tensor
 from dragline_perception.errors import ModelFileError
 
@@ -39,6 +43,7 @@ __all__ = [
     "BACKENDS",
     "BUNDLED_MODEL",
     "Detector",
+    "load_calibration",
     "load_detector",
     "resolve_device",
 ]
@@ -70,6 +75,8 @@ class Detector:
         device: for ``eager``: ``auto``, ``cpu`` or ``cuda``.
         score_threshold: the lowest score post-processing keeps; None: the checkpoint's
             (0.01, for offline scoring at every operating point).
+        calibration: per-class score calibration applied in post-processing (None: raw
+            sigmoid scores).
     """
 
     def __init__(
@@ -78,6 +85,7 @@ class Detector:
         backend: str = "eager",
         device: str = "auto",
         score_threshold: float | None = None,
+        calibration: ScoreCalibration | None = None,
     ) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -89,6 +97,8 @@ class Detector:
         self.settings = model.postprocess_settings()
         if score_threshold is not None:
             self.settings = dataclasses.replace(self.settings, score_threshold=score_threshold)
+        if calibration is not None:
+            self.settings = dataclasses.replace(self.settings, calibration=calibration)
         self.backend_timings_ms: dict[str, float] = {}
         self._anchors = model.anchors.detach().cpu()
         self._run = self._make_runner()
@@ -200,18 +210,60 @@ def _time_ms(detector: Detector, repeats: int = 3) -> float:
     return 1000.0 * (time.perf_counter() - start) / repeats
 
 
+def load_calibration(config: PipelineConfig, num_classes: int) -> ScoreCalibration | None:
+    """The score calibration ``config.score_calibration`` names (None for ``""``).
+
+    ``"card"``: ``model_card.json`` beside the checkpoint (the bundled model's card for the
+    bundled model), its calibrated safety operating point's calibration; a path: a JSON file
+    that is such a card or holds ``slopes`` and ``intercepts``. Raises
+    :class:`ModelFileError` naming the file when it is missing, unreadable or holds no
+    calibration of ``num_classes`` classes.
+    """
+    import json
+
+    name = config.score_calibration
+    if not name:
+        return None
+    if name == "card":
+        path = (config.model_file or BUNDLED_MODEL).with_name("model_card.json")
+    else:
+        path = Path(name)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ModelFileError(f"score_calibration: cannot read {path}: {err}") from err
+    if isinstance(data, dict) and "held_out" in data:
+        data = (data["held_out"].get("calibrated_safety_operating_point") or {}).get(
+            "calibration"
+        )
+    try:
+        calibration = ScoreCalibration.from_dict(data)
+    except (TypeError, KeyError, ValueError) as err:
+        raise ModelFileError(f"score_calibration: {path} holds no score calibration") from err
+    if len(calibration.slopes) != num_classes:
+        raise ModelFileError(
+            f"score_calibration: {path} calibrates {len(calibration.slopes)} classes, the "
+            f"model has {num_classes}"
+        )
+    return calibration
+
+
 def load_detector(config: PipelineConfig) -> Detector:
     """The detector ``config`` names: its checkpoint (resized to ``input_size`` when set), on
     ``num_threads`` CPU threads, with the backend (``auto``: the fastest measured of
-    :data:`AUTO_CANDIDATES`) and ``score_threshold`` in post-processing.
+    :data:`AUTO_CANDIDATES`), ``score_calibration`` (:func:`load_calibration`) and
+    ``score_threshold`` in post-processing.
 
     Raises :class:`ModelFileError` when the checkpoint cannot be read.
     """
     threads = cpu_threads(config.num_threads)
     torch.set_num_threads(threads)
     model = _model(config)
+    calibration = load_calibration(config, len(model.config.class_names))
     if config.backend != "auto":
-        return Detector(model, config.backend, config.device, config.score_threshold)
+        return Detector(
+            model, config.backend, config.device, config.score_threshold, calibration
+        )
     import cv2
 
     cv2.setNumThreads(threads)
@@ -219,7 +271,9 @@ def load_detector(config: PipelineConfig) -> Detector:
     best: Detector | None = None
     for backend in AUTO_CANDIDATES:
         try:
-            candidate = Detector(model, backend, config.device, config.score_threshold)
+            candidate = Detector(
+                model, backend, config.device, config.score_threshold, calibration
+            )
             timings[backend] = _time_ms(candidate)
         except (RuntimeError, ValueError, ImportError, cv2.error):
             continue  # a backend this machine cannot run (an export or OpenCV failure)

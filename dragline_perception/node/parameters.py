@@ -247,6 +247,12 @@ PARAMETERS: tuple[ParameterSpec, ...] = (
         "input_size", 0, "network input side, pixels (0: the checkpoint's)", low=0, high=4096
     ),
     ParameterSpec(
+        "score_calibration",
+        "",
+        "per-class score calibration: empty (raw scores), card (the model card's: its "
+        "calibrated safety point is a score_threshold on these scores) or a JSON file",
+    ),
+    ParameterSpec(
         "num_threads",
         _settings_default("num_threads"),
         "torch / OpenCV CPU threads (0: all cores but one, kept for DDS and decoding)",

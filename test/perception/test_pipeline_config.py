@@ -63,3 +63,40 @@ def test_config_from_node_values_ignores_other_keys() -> None:
     config = PipelineConfig.from_values({"matcher": "epipolar", "sync_slop_s": 0.1})
     assert config.matcher == "epipolar" and config.same_model(PipelineConfig())
     assert not config.same_model(PipelineConfig(input_size=128))
+
+
+def test_the_card_calibration_reaches_post_processing(tmp_path) -> None:
+    """score_calibration="card" loads the bundled card's calibration; the pipeline's scores
+    are then the card's calibrated scores (checked against ScoreCalibration's own formula)."""
+    import json
+
+    from dragline_perception.detection.detector import BUNDLED_MODEL, load_detector
+    from dragline_perception.detection.postprocess import ScoreCalibration
+
+    card = json.loads(BUNDLED_MODEL.with_name("model_card.json").read_text())
+    expected = ScoreCalibration.from_dict(
+        card["held_out"]["calibrated_safety_operating_point"]["calibration"]
+    )
+    config = PipelineConfig(backend="eager", num_threads=1, score_calibration="card",
+                            score_threshold=0.0)  # fmt: skip
+    calibrated = load_detector(config)
+    assert calibrated.settings.calibration == expected
+    raw = load_detector(PipelineConfig(backend="eager", num_threads=1, score_threshold=0.0))
+    assert raw.settings.calibration is None
+    image = np.random.default_rng(2).integers(0, 255, (300, 300, 3), dtype=np.uint8)
+    _, logits = raw.raw_outputs([image])
+    best = calibrated.detect([image])[0]
+    assert best.scores[0] == pytest.approx(float(expected.scores(logits).max()), rel=1e-5)
+    # a file of its own, and files that hold none
+    own = tmp_path / "calibration.json"
+    own.write_text(json.dumps(expected.to_dict()))
+    assert load_detector(config.with_values({"score_calibration": str(own)})).settings \
+        .calibration == expected  # fmt: skip
+    from dragline_perception.errors import ModelFileError
+
+    (tmp_path / "bad.json").write_text('{"slopes": [1.0]')
+    (tmp_path / "short.json").write_text('{"slopes": [1.0], "intercepts": [0.0]}')
+    for name, message in (("missing.json", "cannot read"), ("bad.json", "cannot read"),
+                          ("short.json", "calibrates 1 classes")):  # fmt: skip
+        with pytest.raises(ModelFileError, match=message):
+            load_detector(config.with_values({"score_calibration": str(tmp_path / name)}))
