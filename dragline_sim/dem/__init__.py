@@ -1,7 +1,9 @@
 """A Numba discrete-element engine for spheres (thesis 3.1-3.2.1, equations 3.1-3.22).
 
 Public entry points live in :mod:`dragline_sim.dem.engine` (``Simulation``) and
-:mod:`dragline_sim.dem.contact` (``LinearContactModel``).
+:mod:`dragline_sim.dem.contact` (``LinearContactModel``). The contact law is composed per model
+(:mod:`dragline_sim.dem.law`) from the pieces of :mod:`dragline_sim.dem.pieces` and
+:mod:`dragline_sim.dem.effects`; docs/simulation.md, "Adding a contact piece", shows how.
 
 Two Numba settings are made here, before any kernel is compiled, unless the user set the
 corresponding environment variable:

@@ -28,13 +28,16 @@ import numpy as np
 
 from dragline_sim.dem import forces, integrate, neighbours
 from dragline_sim.dem.boundaries import Plane, RigidMotion, TriangleMesh
-from dragline_sim.dem.contact import (
+from dragline_sim.dem.contact import LinearContactModel, new_history
+from dragline_sim.dem.history import (
+    CONTACT_HISTORY,
     H_OVERLAP,
     N_HISTORY,
     N_ROLLING,
-    LinearContactModel,
-    new_history,
+    ROLLING_HISTORY,
 )
+from dragline_sim.dem.law import compose_law, select_laws
+from dragline_sim.dem.pieces import N_PARAMETERS
 from dragline_sim.errors import (
     CheckpointError,
     ConfigError,
@@ -43,7 +46,9 @@ from dragline_sim.errors import (
 )
 from dragline_sim.files import atomic_path
 
-CHECKPOINT_VERSION = 3  # 3: rolling-resistance histories (version 2 files load without)
+# 3: rolling-resistance histories (version 2 files load without); 4: the history tables' column
+# names in the metadata (files of versions 2 and 3 have the columns of version 3)
+CHECKPOINT_VERSION = 4
 
 # Arrays that make up the dynamic state; a checkpoint stores exactly these.
 _STATE_ARRAYS = (
@@ -161,11 +166,19 @@ class Simulation:
 
     # --- set-up ---------------------------------------------------------------------------
     def _init_parameters(self) -> None:
-        """Contact parameter vectors (ball-ball, and one row per boundary) and servo settings."""
-        self._ball_params = self.ball_model.as_array()
-        self._body_params = np.array(
-            [(b.model or self.wall_model).as_array() for b in [*self.planes, *self.meshes]]
-        ).reshape(-1, len(self._ball_params))
+        """Contact laws and their parameters (ball-ball, and one row per boundary), the
+        compiled loops that apply them, and the servo settings."""
+        self._ball_law = compose_law(self.ball_model.choices)
+        self._ball_params = np.array(self.ball_model.parameters())  # (N_PARAMETERS,)
+        models = [b.model or self.wall_model for b in [*self.planes, *self.meshes]]
+        # the boundaries' distinct laws; the facet loop picks body b's by _body_law[b]
+        variants = list(dict.fromkeys(m.choices for m in models)) or [self.wall_model.choices]
+        self._facet_laws = select_laws(tuple(variants))
+        self._body_law = np.array([variants.index(m.choices) for m in models], dtype=np.int64)
+        self._body_params = np.array([m.parameters() for m in models]).reshape(-1, N_PARAMETERS)
+        self._pair_forces = forces.pair_forces_for(self._ball_law)
+        self._facet_forces = forces.facet_forces_for(self._facet_laws)
+        self._strain_energy = forces.strain_energy_for(self._ball_law, self._facet_laws)
         self._init_servos()
 
     def _facet_rolling_width(self) -> int:
@@ -316,19 +329,14 @@ class Simulation:
         """Contact forces at the current positions; ``dt`` is the step whose relative motion
         loads the springs (default: the time step; 0 at construction)."""
         dt = self.dt if dt is None else dt
-        forces.pair_forces(
+        self._pair_forces(
             self.position, self.velocity, self.spin, self.radius, self.mass, self.inertia,
             self.row_start, self.pair_j, self._pair_slot, self.history, self.rolling,
             self._ball_params, dt, self._pair_force, self._pair_torque_j, self.force,
             self.torque, self.slip_work, self.dashpot_work,
         )  # fmt: skip
-        if self.ball_model.has_cohesion:
-            forces.pair_cohesion(
-                self.position, self.radius, self.row_start, self.pair_j, self._pair_slot,
-                self.history, self._ball_params, self._pair_force, self.force,
-            )  # fmt: skip
         if len(self.plane_point) or len(self._faces):
-            errors = forces.facet_forces(
+            errors = self._facet_forces(
                 self.position,
                 self.velocity,
                 self.spin,
@@ -353,6 +361,7 @@ class Simulation:
                 self.cand_tri,
                 self.near_boundary,
                 self._body_params,
+                self._body_law,
                 self.slot_key,
                 self.slot_history,
                 self.slot_rolling,
@@ -501,10 +510,10 @@ class Simulation:
     def strain_energy(self) -> np.ndarray:
         """Energy (J) stored in each particle's contact springs (N,), eq. 3.15: its ball-ball
         pairs as first body, and its boundary contacts (rolling springs included)."""
-        return forces.contact_strain_energy(
+        return self._strain_energy(
             self.radius, self.row_start, self.pair_j, self.history, self.rolling,
             self._ball_params, self.slot_body, self.slot_history, self.slot_rolling,
-            self._body_params,
+            self._body_params, self._body_law,
         )  # fmt: skip
 
     def energies(self) -> dict[str, float]:
@@ -576,6 +585,8 @@ class Simulation:
             arrays[f"mesh{k}_faces"] = mesh.faces
         meta = {
             "version": CHECKPOINT_VERSION,
+            "history_columns": CONTACT_HISTORY.names,
+            "rolling_columns": ROLLING_HISTORY.names,
             "time": self.time,
             "step_count": self.step_count,
             "rebuilds": self.rebuilds,
@@ -619,7 +630,7 @@ class Simulation:
             meta = json.loads(arrays.pop("meta_json").tobytes().decode())
         except (KeyError, ValueError) as err:
             raise CheckpointError(f"{path} is not a dragline checkpoint (no metadata)") from err
-        if meta.get("version") not in (2, CHECKPOINT_VERSION):
+        if meta.get("version") not in (2, 3, CHECKPOINT_VERSION):
             raise CheckpointError(f"{path}: checkpoint version {meta.get('version')} unsupported")
         if meta["version"] == 2 and "slot_history" in arrays and "pair_j" in arrays:
             # written before rolling resistance: its (absent) histories were all zero
@@ -628,6 +639,7 @@ class Simulation:
         missing = [name for name in _STATE_ARRAYS if name not in arrays]
         if missing:
             raise CheckpointError(f"{path} lacks arrays {missing}: truncated or foreign file")
+        _adopt_history_columns(arrays, meta, path)
         planes = [
             Plane(
                 point=arrays["plane_point"][k],
@@ -678,6 +690,33 @@ class Simulation:
         sim.mesh_vertices_at_build = build_vertices
         sim._allocate_pair_buffers()
         return sim
+
+
+def _adopt_history_columns(arrays: dict, meta: dict, path: Path) -> None:
+    """Lay the checkpoint's history tables out as this version's, matching columns by name
+    (files before version 4 name none: theirs are those of version 3, today's)."""
+    tables = (
+        (CONTACT_HISTORY, "history_columns", ("history", "slot_history")),
+        (ROLLING_HISTORY, "rolling_columns", ("rolling", "slot_rolling")),
+    )
+    for layout, key, names in tables:
+        columns = meta.get(key, layout.names)
+        for name in names:
+            table = arrays[name]
+            if table.shape[-1] == 0:  # no rolling histories (a model without rolling)
+                continue
+            if table.shape[-1] != len(columns):
+                raise CheckpointError(
+                    f"{path}: {name} has {table.shape[-1]} columns, its metadata names "
+                    f"{len(columns)}: a damaged file"
+                )
+            try:
+                arrays[name] = layout.adopt(table, columns)
+            except KeyError as err:
+                raise CheckpointError(
+                    f"{path}: {name} holds columns this version does not know ({err}); "
+                    "resume it with the version that wrote it"
+                ) from err
 
 
 def _adjacency(faces: np.ndarray, face_edges: np.ndarray, n_edges: int, n_vertices: int):

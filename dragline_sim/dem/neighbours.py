@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dragline_sim.dem.contact import H_OVERLAP
+from dragline_sim.dem.history import H_OVERLAP
 
 MAX_CELLS_PER_PARTICLE = 8  # the grid is coarsened rather than exceed this many cells per ball
 

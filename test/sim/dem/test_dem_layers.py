@@ -15,9 +15,10 @@ DEM = Path(__file__).parents[3] / "dragline_sim" / "dem"
 LAYER = {
     # leaf utilities: pure numpy/stdlib, used by any layer
     "size_distribution": 0, "insertion": 0, "packing_io": 0, "output": 0,
-    "analysis": 0,
+    "analysis": 0, "history": 0,
     # the engine, bottom to top
-    "geometry": 1, "contact": 2, "neighbours": 3, "forces": 4, "integrate": 4,
+    "geometry": 1, "pieces": 1, "contact": 2, "effects": 2, "neighbours": 3, "law": 3,
+    "forces": 4, "integrate": 4,
     "boundaries": 5, "engine": 6, "packing": 7, "scenario": 8, "run": 9,
 }  # fmt: skip
 
