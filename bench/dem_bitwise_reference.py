@@ -156,8 +156,12 @@ def resume_case(case: str, folder: Path) -> dict:
 
 
 def _differences(ref: dict, new: dict) -> list[str]:
+    """Arrays that differ; arrays the reference lacks (state added since it was written, such
+    as ``particle_id``) are not compared."""
     bad = []
     for key, value in new.items():
+        if key not in ref:
+            continue
         old = ref[key]
         same = old.shape == value.shape and np.array_equal(
             old, value, equal_nan=np.issubdtype(value.dtype, np.floating)
@@ -197,6 +201,11 @@ def main(argv: list[str] | None = None) -> int:
         failed += bool(bad)
         verdict = "bitwise equal" if not bad else f"{len(bad)} arrays differ"
         print(f"[reference] {case}: {verdict} ({len(ref)} arrays, and the resumed run)")
+        if case == args.cases[0]:
+            added = sorted({k.split("/")[-1] for k in run_case(case, scratch)} - {
+                k.split("/")[-1] for k in ref})  # fmt: skip
+            if added:
+                print(f"    not in the references, not compared: {', '.join(added)}")
         for line in bad[:12]:
             print(f"    {line}")
     return 1 if failed else 0

@@ -11,6 +11,12 @@ corresponding environment variable:
 - threading layer: OpenMP first. On this project's 2-core machine Numba's default "workqueue"
   layer ran the short per-step kernels ten times slower (bench/threading_layers.py: 1,027
   against 10,725 steps/s on a 1,500-ball bed, 2 threads; figures in docs/benchmarks.md).
+- OpenMP wait policy: PASSIVE (threads that wait for the others sleep instead of spinning).
+  With libgomp's default spin-wait, a 2-thread run beside a process that kept one core busy
+  fell to a third of its quiet rate; passive waits keep half (the lost core's share) and
+  cost a few per cent when the machine is quiet (bench/dem_shared_core.py, figures in
+  docs/benchmarks.md). Left alone when OMP_WAIT_POLICY or GOMP_SPINCOUNT is set, or
+  DRAGLINE_OMP_DEFAULT_WAIT=1 (libgomp's own default, as before).
 - cache directory: one per hash of this package's sources. Numba's on-disk cache checks only
   the file that defines a kernel, so a kernel that inlines a changed function from another
   module (or reads a changed constant) would otherwise load stale machine code.
@@ -24,6 +30,11 @@ import numba as _numba
 
 if "NUMBA_THREADING_LAYER" not in _os.environ:
     _numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
+_WAIT_SET = {"OMP_WAIT_POLICY", "GOMP_SPINCOUNT"} & set(_os.environ)
+if not _WAIT_SET and _os.environ.get("DRAGLINE_OMP_DEFAULT_WAIT") != "1":
+    # read by libgomp when it loads, at the first parallel kernel (after this import)
+    _os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
 
 if "NUMBA_CACHE_DIR" not in _os.environ:
     _digest = _hashlib.sha256(_numba.__version__.encode())

@@ -47,8 +47,9 @@ from dragline_sim.errors import (
 from dragline_sim.files import atomic_path
 
 # 3: rolling-resistance histories (version 2 files load without); 4: the history tables' column
-# names in the metadata (files of versions 2 and 3 have the columns of version 3)
-CHECKPOINT_VERSION = 4
+# names in the metadata (files of versions 2 and 3 have the columns of version 3); 5: particle
+# ids and the spatial-sort setting (older files: rows in input order, never sorted)
+CHECKPOINT_VERSION = 5
 
 # Arrays that make up the dynamic state; a checkpoint stores exactly these.
 _STATE_ARRAYS = (
@@ -58,7 +59,14 @@ _STATE_ARRAYS = (
     "rolling", "slot_key", "slot_history", "slot_rolling", "slot_normal", "slot_body",
     "slot_force", "slot_point",
     "slip_work", "dashpot_work", "boundary_work",
-    "plane_point", "plane_normal", "plane_velocity", "plane_point_at_build",
+    "plane_point", "plane_normal", "plane_velocity", "plane_point_at_build", "particle_id",
+)  # fmt: skip
+
+# State arrays with one row per particle: a spatial sort moves their rows together.
+_PARTICLE_ARRAYS = (
+    "position", "velocity", "spin", "radius", "mass", "inertia", "force", "torque",
+    "position_at_build", "slot_key", "slot_history", "slot_rolling", "slot_normal", "slot_body",
+    "slot_force", "slot_point", "slip_work", "dashpot_work", "boundary_work", "particle_id",
 )  # fmt: skip
 
 
@@ -71,6 +79,14 @@ class Simulation:
     critical step sqrt(m/k). skin: Verlet skin (m), default 0.4 mean radius. speed_limit: a
     particle faster than this (m/s) stops the run as a blow-up (default: half the smallest
     radius per step). facet_slots: most facet contacts one ball keeps at once.
+
+    spatial_sort_every: re-order the particles' rows by grid cell at the first neighbour build
+    and at every k-th rebuild after it (0: never; LIGGGHTS's ``atom_modify sort`` does the
+    same every 1,000 steps). Neighbours then sit near each other in memory and the force loops
+    run faster (``bench/dem_order.py``), but rows move: ``particle_id[row]`` is the particle's
+    index in the arrays given here, and per-particle arrays a caller keeps must be re-indexed
+    (``values[sim.particle_id]``). Results equal an unsorted run's to rounding (the pairs'
+    forces are summed in another order).
     """
 
     def __init__(
@@ -92,6 +108,7 @@ class Simulation:
         local_damping: float = 0.0,
         speed_limit: float | None = None,
         facet_slots: int = 8,
+        spatial_sort_every: int = 0,
         threads: int | None = None,
     ) -> None:
         if threads is not None:
@@ -111,6 +128,11 @@ class Simulation:
             raise ConfigError("radii and densities must be positive")
         if not 0 <= local_damping < 1:
             raise ConfigError(f"local_damping must be in [0, 1), got {local_damping}")
+        if int(spatial_sort_every) != spatial_sort_every or spatial_sort_every < 0:
+            raise ConfigError(
+                f"spatial_sort_every must be a whole number >= 0, got {spatial_sort_every}"
+            )
+        self.spatial_sort_every = int(spatial_sort_every)
         self.ball_model = ball_model
         self.wall_model = wall_model or ball_model
         self.planes = list(planes)
@@ -132,6 +154,7 @@ class Simulation:
         self.slip_work = np.zeros(n)
         self.dashpot_work = np.zeros(n)
         self.boundary_work = np.zeros(n)
+        self.particle_id = np.arange(n, dtype=np.int64)
 
         self.plane_point = np.array([p.point for p in self.planes], dtype=float).reshape(-1, 3)
         self.plane_normal = np.array([p.normal for p in self.planes], dtype=float).reshape(-1, 3)
@@ -271,8 +294,12 @@ class Simulation:
 
     # --- stepping ---------------------------------------------------------------------------
     def _rebuild(self, first: bool = False) -> None:
+        if self.spatial_sort_every and self.rebuilds % self.spatial_sort_every == 0:
+            self._sort_spatially(first)
+        # one scan when the longest row of the last list, with room to grow, still holds
+        longest = int(np.diff(self.row_start).max(initial=0)) if not first else 0
         row_start, pair_j, col_start, col_pair = neighbours.build_pair_list(
-            self.position, self.radius, self.skin
+            self.position, self.radius, self.skin, row_guess=longest + 4 if longest else 0
         )
         # rolling-spring rows exist only for a ball model with rolling resistance: otherwise
         # every rebuild would zero P x 6 floats for nothing (an estimate, not measured: about
@@ -316,6 +343,33 @@ class Simulation:
         )
         self.plane_point_at_build = self.plane_point.copy()
         self.rebuilds += 1
+
+    def _sort_spatially(self, first: bool) -> None:
+        """Move every particle's rows into grid-cell order (cells of the neighbour search's
+        size), and the pair list with its histories into the new labels, so that the rebuild
+        that follows carries every contact's history as if nothing had moved."""
+        cell = 2.0 * float(self.radius.max(initial=0.0)) + self.skin
+        order = neighbours.spatial_order(self.position, cell)
+        if np.array_equal(order, np.arange(len(order))):
+            return
+        for name in _PARTICLE_ARRAYS:
+            if hasattr(self, name):  # position_at_build is made by the first build itself
+                setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+        if first:
+            return
+        new_of_old = np.empty_like(order)
+        new_of_old[order] = np.arange(len(order))
+        tables = [self.history]
+        signs = [CONTACT_HISTORY.swap_sign]
+        if len(self.rolling):
+            tables.append(self.rolling)
+            signs.append(ROLLING_HISTORY.swap_sign)
+        self.row_start, self.pair_j, moved = neighbours.relabel_pairs(
+            self.row_start, self.pair_j, tuple(tables), tuple(signs), new_of_old
+        )
+        self.history = moved[0]
+        if len(self.rolling):
+            self.rolling = moved[1]
 
     def _allocate_pair_buffers(self) -> None:
         """Per-pair buffers of the j-side forces, in column order (see forces.pair_forces)."""
@@ -492,6 +546,8 @@ class Simulation:
         """Grow or shrink every radius by ``factor`` keeping densities (radius expansion).
 
         Masses and inertias follow; stiffness from E* follows the new radii automatically.
+        An (N,) factor is per row (rows are in input order unless ``spatial_sort_every``
+        re-orders them: see ``particle_id``).
         """
         automatic_limit = math.isclose(self.speed_limit, 0.5 * float(self.radius.min()) / self.dt)
         density = self.mass / (4.0 / 3.0 * math.pi * self.radius**3)
@@ -590,6 +646,7 @@ class Simulation:
             "time": self.time,
             "step_count": self.step_count,
             "rebuilds": self.rebuilds,
+            "spatial_sort_every": self.spatial_sort_every,
             "dt": self.dt,
             "skin": self.skin,
             "speed_limit": self.speed_limit,
@@ -630,12 +687,14 @@ class Simulation:
             meta = json.loads(arrays.pop("meta_json").tobytes().decode())
         except (KeyError, ValueError) as err:
             raise CheckpointError(f"{path} is not a dragline checkpoint (no metadata)") from err
-        if meta.get("version") not in (2, 3, CHECKPOINT_VERSION):
+        if meta.get("version") not in (2, 3, 4, CHECKPOINT_VERSION):
             raise CheckpointError(f"{path}: checkpoint version {meta.get('version')} unsupported")
         if meta["version"] == 2 and "slot_history" in arrays and "pair_j" in arrays:
             # written before rolling resistance: its (absent) histories were all zero
             arrays["rolling"] = np.zeros((0, N_ROLLING))  # the model then had none
             arrays["slot_rolling"] = np.zeros((*arrays["slot_history"].shape[:2], 0))
+        if meta["version"] < 5 and "position" in arrays:  # rows in input order, never sorted
+            arrays.setdefault("particle_id", np.arange(len(arrays["position"]), dtype=np.int64))
         missing = [name for name in _STATE_ARRAYS if name not in arrays]
         if missing:
             raise CheckpointError(f"{path} lacks arrays {missing}: truncated or foreign file")
@@ -678,6 +737,7 @@ class Simulation:
         sim.local_damping = meta["local_damping"]
         sim.time, sim.step_count, sim.rebuilds = meta["time"], meta["step_count"], meta["rebuilds"]
         sim.dt, sim.skin, sim.speed_limit = meta["dt"], meta["skin"], meta["speed_limit"]
+        sim.spatial_sort_every = int(meta.get("spatial_sort_every", 0))
         for name in _STATE_ARRAYS:
             setattr(sim, name, np.ascontiguousarray(arrays[name]))
         sim._init_parameters()

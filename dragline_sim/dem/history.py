@@ -27,6 +27,9 @@ class Slot:
     owner: str
     meaning: str
     fill: float = 0.0  # value of a fresh row (a new contact)
+    # a vector on body 1 changes sign when the pair's bodies swap roles (body 1 becomes body 2,
+    # as when particles are re-ordered and the pair list's i < j rule turns the pair round)
+    on_body_1: bool = False
 
 
 class HistoryLayout:
@@ -40,6 +43,11 @@ class HistoryLayout:
             self.offsets[slot.name] = column
             column += slot.width
         self.width = column
+        self.swap_sign = np.ones(column)
+        for slot in slots:
+            if slot.on_body_1:
+                start = self.offsets[slot.name]
+                self.swap_sign[start : start + slot.width] = -1.0
         self.dtype = np.dtype(
             [(s.name, np.float64, (s.width,) if s.width > 1 else ()) for s in slots]
         )
@@ -89,18 +97,20 @@ class HistoryLayout:
 
 
 CONTACT_HISTORY = HistoryLayout(
-    Slot("shear", 3, "pieces.shear_spring", "linear shear force on body 1 (N)"),
+    Slot("shear", 3, "pieces.shear_spring", "linear shear force on body 1 (N)", on_body_1=True),
     Slot("normal_force", 1, "pieces.incremental_normal_spring",
          "linear normal force F_n^l (N), for the incremental spring"),
     Slot("overlap", 1, "law: touch, part, idle (eq. 3.11)",
          "overlap at the last step (m); negative: gap; NaN: no last step", fill=np.nan),
     Slot("dashpot", 3, "pieces.dashpot_force",
-         "dashpot force on body 1 at the last step (N), for the work integral (eq. 3.18)"),
+         "dashpot force on body 1 at the last step (N), for the work integral (eq. 3.18)",
+         on_body_1=True),
 )  # fmt: skip
 ROLLING_HISTORY = HistoryLayout(
-    Slot("spring", 3, "effects.type_c_rolling", "rolling spring moment on body 1 (N m)"),
+    Slot("spring", 3, "effects.type_c_rolling", "rolling spring moment on body 1 (N m)",
+         on_body_1=True),
     Slot("dashpot", 3, "effects.type_c_rolling",
-         "rolling dashpot moment on body 1 at the last step (N m)"),
+         "rolling dashpot moment on body 1 at the last step (N m)", on_body_1=True),
 )  # fmt: skip
 
 # offsets read by compiled code (module-level ints are compile-time constants there)

@@ -115,8 +115,61 @@ def _transpose(n, row_start, pair_j):
     return col_start, col_pair
 
 
-def build_pair_list(position: np.ndarray, radius: np.ndarray, skin: float):
+@njit(cache=True, parallel=True)
+def _scan_pairs_strided(position, radius, skin, lo, size, dims, start, order, stride, rows):
+    """One pass of :func:`_scan_pairs` that writes particle i's partners into ``rows[i]``
+    (N, stride) (int32), sorted; returns the counts (N,), which may exceed ``stride`` (then the row
+    was cut short and the caller scans again with two passes)."""
+    n = position.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        xi, yi, zi = position[i, 0], position[i, 1], position[i, 2]
+        cx = min(int((xi - lo[0]) / size), dims[0] - 1)
+        cy = min(int((yi - lo[1]) / size), dims[1] - 1)
+        cz = min(int((zi - lo[2]) / size), dims[2] - 1)
+        k = 0
+        for oz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+            for oy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                for ox in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                    c = (oz * dims[1] + oy) * dims[0] + ox
+                    for s in range(start[c], start[c + 1]):
+                        j = order[s]
+                        if j <= i:
+                            continue
+                        cut = radius[i] + radius[j] + skin
+                        dx = position[j, 0] - xi
+                        dy = position[j, 1] - yi
+                        dz = position[j, 2] - zi
+                        if dx * dx + dy * dy + dz * dz < cut * cut:
+                            if k < stride:
+                                rows[i, k] = j
+                            k += 1
+        counts[i] = k
+        if k <= stride:
+            for a in range(1, k):  # insertion sort of the row, so that lookups can bisect
+                value = rows[i, a]
+                b = a - 1
+                while b >= 0 and rows[i, b] > value:
+                    rows[i, b + 1] = rows[i, b]
+                    b -= 1
+                rows[i, b + 1] = value
+    return counts
+
+
+@njit(cache=True, parallel=True)
+def _compact_rows(rows, counts, row_start, pair_j):
+    for i in prange(rows.shape[0]):
+        begin = row_start[i]
+        for k in range(counts[i]):
+            pair_j[begin + k] = rows[i, k]
+
+
+def build_pair_list(position: np.ndarray, radius: np.ndarray, skin: float, row_guess: int = 0):
     """Half neighbour list of all pairs closer than R_i + R_j + skin (m).
+
+    ``row_guess``: the most partners a particle is expected to have (say, the longest row of
+    the last build): the scan then runs once into rows of that width, and twice (count, then
+    fill) only if a row is longer or no guess is given. The list is the same either way.
 
     Returns (row_start (N+1,), pair_j (P,), col_start (N+1,), col_pair (P,)), all int64.
     """
@@ -128,9 +181,20 @@ def build_pair_list(position: np.ndarray, radius: np.ndarray, skin: float):
     lo, size, dims, start, order = _bin_particles(
         position, cell_size, max(MAX_CELLS_PER_PARTICLE * n, 27)
     )
+    row_start = np.zeros(n + 1, dtype=np.int64)
+    if row_guess > 0:
+        rows = np.empty((n, int(row_guess)), dtype=np.int32)  # N < 2^31; half the memory
+        counts = _scan_pairs_strided(
+            position, radius, skin, lo, size, dims, start, order, int(row_guess), rows
+        )
+        if counts.max() <= row_guess:
+            np.cumsum(counts, out=row_start[1:])
+            pair_j = np.empty(row_start[-1], dtype=np.int64)
+            _compact_rows(rows, counts, row_start, pair_j)
+            col_start, col_pair = _transpose(n, row_start, pair_j)
+            return row_start, pair_j, col_start, col_pair
     dummy = np.zeros(0, dtype=np.int64)
     counts = _scan_pairs(position, radius, skin, lo, size, dims, start, order, dummy, dummy, True)
-    row_start = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=row_start[1:])
     pair_j = np.empty(row_start[-1], dtype=np.int64)
     _scan_pairs(position, radius, skin, lo, size, dims, start, order, row_start, pair_j, False)
@@ -236,3 +300,76 @@ def near_planes(position, radius, reach, plane_point, plane_normal, has_candidat
             hit = dist < radius[i] + reach
         near[i] = hit
     return near
+
+
+def spatial_order(position: np.ndarray, cell_size: float) -> np.ndarray:
+    """(N,) int64: the particles in grid-cell order (cells of about ``cell_size`` m, x fastest,
+    then y, then z; by index within a cell). Rows stored in this order put neighbours near each
+    other in memory, which is what the force loops read (LIGGGHTS sorts its atoms likewise,
+    ``atom_modify sort``)."""
+    if position.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    n = position.shape[0]
+    return _bin_particles(position, cell_size, max(MAX_CELLS_PER_PARTICLE * n, 27))[4]
+
+
+@njit(cache=True)
+def relabel_pairs(row_start, pair_j, tables, swap_signs, new_of_old):
+    """The half pair list in new particle labels (``new_of_old[old] = new``), each pair again
+    stored in the row of its smaller label with j sorted, and its per-pair rows moved with it.
+
+    tables: tuple of per-pair tables (P, W_k); swap_signs: matching tuple of (W_k,) signs that a
+    row is multiplied by when its pair turns round (the smaller label was the second body).
+    Returns (row_start, pair_j, tables) in the new labels.
+    """
+    n = row_start.shape[0] - 1
+    n_pairs = pair_j.shape[0]
+    first = np.empty(n_pairs, dtype=np.int64)
+    second = np.empty(n_pairs, dtype=np.int64)
+    turned = np.zeros(n_pairs, dtype=np.bool_)
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for p in range(row_start[i], row_start[i + 1]):
+            a = new_of_old[i]
+            b = new_of_old[pair_j[p]]
+            if a > b:
+                a, b = b, a
+                turned[p] = True
+            first[p] = a
+            second[p] = b
+            counts[a + 1] += 1
+    new_row_start = np.cumsum(counts)
+    fill = new_row_start[:-1].copy()
+    where = np.empty(n_pairs, dtype=np.int64)  # new slot of old pair p
+    new_pair_j = np.empty(n_pairs, dtype=np.int64)
+    for p in range(n_pairs):
+        where[p] = fill[first[p]]
+        new_pair_j[where[p]] = second[p]
+        fill[first[p]] += 1
+    # sort each row by j (rows are short: insertion sort), carrying the slot map
+    slot_of = np.empty(n_pairs, dtype=np.int64)  # old pair in new slot s
+    for p in range(n_pairs):
+        slot_of[where[p]] = p
+    for a in range(n):
+        begin = new_row_start[a]
+        for s in range(begin + 1, new_row_start[a + 1]):
+            value = new_pair_j[s]
+            old = slot_of[s]
+            t = s - 1
+            while t >= begin and new_pair_j[t] > value:
+                new_pair_j[t + 1] = new_pair_j[t]
+                slot_of[t + 1] = slot_of[t]
+                t -= 1
+            new_pair_j[t + 1] = value
+            slot_of[t + 1] = old
+    moved = []
+    for k in range(len(tables)):
+        table = tables[k]
+        sign = swap_signs[k]
+        out = np.empty_like(table)
+        for s in range(n_pairs):
+            p = slot_of[s]
+            for f in range(table.shape[1]):
+                out[s, f] = table[p, f] * sign[f] if turned[p] else table[p, f]
+        moved.append(out)
+    return new_row_start, new_pair_j, moved

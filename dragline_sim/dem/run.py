@@ -155,7 +155,8 @@ class RunFolder:
             self.folder / name,
             sim.position,
             sim.radius,
-            {"velocity": sim.velocity, "spin": sim.spin, "force": sim.force},
+            {"velocity": sim.velocity, "spin": sim.spin, "force": sim.force,
+             "particle_id": sim.particle_id},  # rows move when the run sorts them
         )
         self.particle_frames.append((sim.time, name))
         write_pvd(self.folder / "particles.pvd", self.particle_frames)

@@ -80,6 +80,7 @@ class RunSettings:
     checkpoint_every: int = 0
     threads: int | None = None
     local_damping: float = 0.0
+    spatial_sort_every: int = 0
     seed: int = 0
 
 
@@ -221,7 +222,10 @@ def _check_settings(s: RunSettings, where: str) -> None:
         check_output_name(s.name, "simulation.name")
     except OutputNameError as err:
         raise ConfigError(f"{where}: {err}") from err
-    for field_name in ("steps", "output_every", "snapshot_every", "checkpoint_every", "seed"):
+    for field_name in (
+        "steps", "output_every", "snapshot_every", "checkpoint_every", "spatial_sort_every",
+        "seed",
+    ):  # fmt: skip
         _int_at_least(getattr(s, field_name), 0, f"simulation.{field_name}", where)
     if s.dt_s is not None:
         _positive(s.dt_s, "simulation.dt_s (time step, s)", where)
@@ -371,6 +375,7 @@ def build_simulation(scenario: Scenario, progress: bool = False) -> Simulation:
         wall_model=scenario.wall_model,
         planes=planes,
         meshes=meshes,
+        spatial_sort_every=s.spatial_sort_every,
         **options,
     )
 

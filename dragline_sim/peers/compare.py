@@ -54,6 +54,7 @@ class ComparisonSetup:
     blade_travel_fraction: float = 0.5  # of the box length
     threads: int = 2
     seed: int = 0
+    spatial_sort_every: int = 0  # the engine's particle re-ordering (Simulation's option)
 
     @property
     def width(self) -> float:
@@ -126,6 +127,7 @@ def engine_simulation(setup: ComparisonSetup, position: np.ndarray, meshes=()) -
         dt=setup.dt_s,
         threads=setup.threads,
         skin=setup.skin_m,
+        spatial_sort_every=setup.spatial_sort_every,
     )
 
 
