@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/dem_vs_liggghts.py                      # full size: 40,000 spheres
     .venv/bin/python bench/dem_vs_liggghts.py --particles 1500 --settle-steps 30000 --quick
+    .venv/bin/python bench/dem_vs_liggghts.py --shuffle --sort-every 20   # random row order
 
 Prints the figures as it goes and ends with one JSON line: particles, steps,
 engine/liggghts_1rank/liggghts_2rank particle-steps per second, ratio (engine / LIGGGHTS best),
@@ -63,7 +64,8 @@ base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 sim = Simulation(position, setup.radius_m, setup.density_kg_per_m3,
                  ball_model=setup.engine_model(),
                  planes=box_walls((0, 0, 0), (tiles * w, tiles * w, 0.8)), dt=setup.dt_s,
-                 threads=setup.threads, skin=setup.skin_m)
+                 threads=setup.threads, skin=setup.skin_m,
+                 spatial_sort_every=setup.spatial_sort_every)
 sim.step(5)
 steps = int(sys.argv[4])
 started = time.perf_counter()
@@ -112,6 +114,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--workdir", type=Path, default=None, help="LIGGGHTS run folders")
     parser.add_argument("--quick", action="store_true", help="skip the 10^6 and JIT probes")
+    parser.add_argument(
+        "--shuffle", action="store_true", help="start both codes from the rows in random order"
+    )
+    parser.add_argument(
+        "--sort-every", type=int, default=0,
+        help="the engine re-orders its rows every this many rebuilds (0: never)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     setup = replace(
         ComparisonSetup(),
@@ -119,7 +128,11 @@ def main(argv: list[str] | None = None) -> int:
         settle_steps=args.settle_steps,
         bench_steps=args.steps,
         threads=args.threads,
+        shuffle=args.shuffle,
+        spatial_sort_every=args.sort_every,
     )
+    if args.sort_every < 0:
+        parser.error("--sort-every must be >= 0")
     started = time.perf_counter()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="dem_vs_liggghts_"))
     figures = compare(

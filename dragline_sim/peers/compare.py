@@ -55,6 +55,7 @@ class ComparisonSetup:
     threads: int = 2
     seed: int = 0
     spatial_sort_every: int = 0  # the engine's particle re-ordering (Simulation's option)
+    shuffle: bool = False  # start both codes from the lattice's rows in random order
 
     @property
     def width(self) -> float:
@@ -260,6 +261,8 @@ def compare(setup: ComparisonSetup, workdir: Path, progress: bool = False, log=p
     ``engine_settled_position``, the engine's settled bed (N, 3)."""
     workdir = Path(workdir)
     start, radius = initial_bed(setup)
+    if setup.shuffle:  # the same rows for both codes, in random memory order
+        start = start[np.random.default_rng(setup.seed).permutation(len(start))]
     log(f"settling {setup.particles} spheres for {setup.settle_steps} steps in both codes")
     sim, engine_settle_s = engine_settle(setup, start, progress)
     engine_bed = bed_figures(sim.position, sim.radius, setup)
