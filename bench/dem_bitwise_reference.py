@@ -196,14 +196,14 @@ def main(argv: list[str] | None = None) -> int:
             ref = {k: data[k] for k in data.files}
         scratch = args.check / "scratch"
         scratch.mkdir(exist_ok=True)
-        bad = _differences(ref, run_case(case, scratch))
+        new = run_case(case, scratch)
+        bad = _differences(ref, new)
         bad += [f"resumed {b}" for b in _differences(ref, resume_case(case, args.check))]
         failed += bool(bad)
         verdict = "bitwise equal" if not bad else f"{len(bad)} arrays differ"
         print(f"[reference] {case}: {verdict} ({len(ref)} arrays, and the resumed run)")
         if case == args.cases[0]:
-            added = sorted({k.split("/")[-1] for k in run_case(case, scratch)} - {
-                k.split("/")[-1] for k in ref})  # fmt: skip
+            added = sorted({k.split("/")[-1] for k in new} - {k.split("/")[-1] for k in ref})
             if added:
                 print(f"    not in the references, not compared: {', '.join(added)}")
         for line in bad[:12]:

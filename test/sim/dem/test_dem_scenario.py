@@ -145,3 +145,18 @@ def test_a_blow_up_writes_no_broken_checkpoint(tmp_path: Path) -> None:
 def test_bundled_scenarios_parse() -> None:
     for path in sorted(Path(__file__).parents[3].joinpath("scenarios").glob("*.toml")):
         assert load_scenario(path).settings.steps > 0
+
+
+def test_a_scenario_sorts_and_its_frames_carry_the_ids(tmp_path: Path) -> None:
+    """``spatial_sort_every`` reaches the Simulation, rows keep their ids through the run and
+    the checkpoint, VTK frames carry them, and a bad value is refused by name."""
+    text = SCENARIO.replace("seed = 2", "seed = 2\nspatial_sort_every = 1")
+    summary = run_scenario(parse_scenario(text), tmp_path, progress=False)
+    final = _final(tmp_path / "tiny")
+    assert final.spatial_sort_every == 1
+    assert sorted(final.particle_id) == list(range(60))
+    frame = ET.parse(tmp_path / "tiny" / "particles_000000600.vtp").getroot()
+    ids = frame.find(".//DataArray[@Name='particle_id']")
+    assert ids is not None and ids.get("type") == "Int64" and summary["steps"] == 600
+    with pytest.raises(ConfigError, match="spatial_sort_every"):
+        parse_scenario(SCENARIO.replace("seed = 2", "seed = 2\nspatial_sort_every = -2"))
