@@ -50,17 +50,23 @@ class LawChoices:
     normal_dashpot: str = "full"  # eq. 3.13 "full" | "no_tension"
     shear_dashpot: str = "full"  # eq. 3.13 "full" | "slip_cut"
     friction_limit: str = "linear"  # mu F_n^l (PFC, 3.12) | "total": mu |F_n^l + F_n^d|
-    rolling: bool = False  # type-C rolling resistance (Ai et al. 2011)
-    cohesion: bool = False  # JKR pull-off attraction
+    rolling: str = "none"  # | "type_c" (Ai et al. 2011) | "epsd2" (LIGGGHTS's form)
+    cohesion: str = "none"  # | "jkr" pull-off attraction | "sjkr" on the contact area
 
     @property
     def key(self) -> str:
         """A short name of the configuration, e.g. ``modulus-absolute-full-full-linear``."""
         parts = [self.stiffness, self.normal_spring, self.normal_dashpot, self.shear_dashpot,
                  self.friction_limit]  # fmt: skip
-        parts += ["rolling"] if self.rolling else []
-        parts += ["cohesion"] if self.cohesion else []
-        return "-".join(parts)
+        parts += [_EFFECT_KEYS[self.rolling], _EFFECT_KEYS[self.cohesion]]
+        return "-".join(part for part in parts if part)
+
+
+# the key names of the effects (type C and JKR keep the names they had when they were the only
+# forms, so the laws' cache entries and run digests stay the same)
+_EFFECT_KEYS = {"none": "", "type_c": "rolling", "epsd2": "rolling_epsd2", "jkr": "cohesion",
+                "sjkr": "cohesion_sjkr"}  # fmt: skip
+ROLLING_MODELS = ("type_c", "epsd2")
 
 
 def new_history(n: int) -> np.ndarray:
@@ -78,7 +84,16 @@ class LinearContactModel:
     Dashpot coefficient: c = 2 beta sqrt(m_c k) + gamma m_c (beta: critical-damping ratio;
     gamma: damping rate in 1/s, to match codes that scale damping by mass). The Coulomb limit
     acts on the linear normal force as in PFC (eq. 3.12), or on the total normal force with
-    ``friction_limit="total"``, as LIGGGHTS's ``tangential history`` model does.
+    ``friction_limit="total"``, as LIGGGHTS's ``tangential history`` model does (with
+    cohesion, LIGGGHTS's total includes the attraction, and so does ours).
+
+    Rolling resistance (``rolling_friction`` mu_r > 0) takes one of two forms
+    (``rolling_model``): ``"type_c"`` (Ai et al. 2011: k_r = ``rolling_stiffness_factor`` k_n
+    mu_r^2 R*^2, limit mu_r R* F_n^l, dashpot ``rolling_damping_ratio``) or ``"epsd2"``
+    (LIGGGHTS's ``rolling_friction epsd2``: k_r = k_s R*^2, limit mu_r R* |F_n| on the total
+    normal force, no dashpot). Cohesion: ``surface_energy`` Gamma (J/m^2) gives the JKR
+    pull-off force 1.5 pi Gamma R*; ``cohesion_energy_density`` k_c (J/m^3) gives LIGGGHTS's
+    ``cohesion sjkr``, k_c times the contact area; one or the other.
     """
 
     effective_modulus: float | None = None
@@ -96,8 +111,10 @@ class LinearContactModel:
     friction_limit: str = "linear"  # "linear": mu F_n^l (PFC, eq. 3.12) | "total": mu |F_n|
     rolling_friction: float = 0.0  # mu_r: type-C rolling resistance (Ai et al. 2011); 0 = off
     rolling_damping_ratio: float = 0.0  # eta_r: rolling dashpot, fraction of critical
-    rolling_stiffness_factor: float = ROLLING_STIFFNESS_FACTOR_3D
-    surface_energy: float = 0.0  # Gamma (J/m^2): cohesion (pull_off_force); 0 = none
+    rolling_stiffness_factor: float = ROLLING_STIFFNESS_FACTOR_3D  # type C only
+    rolling_model: str = "type_c"  # "type_c" | "epsd2" (LIGGGHTS's form)
+    surface_energy: float = 0.0  # Gamma (J/m^2): JKR cohesion (pull_off_force); 0 = none
+    cohesion_energy_density: float = 0.0  # k_c (J/m^3): contact-area (SJKR) cohesion; 0 = none
 
     def __post_init__(self) -> None:
         by_modulus = self.effective_modulus is not None
@@ -140,6 +157,25 @@ class LinearContactModel:
                 f"surface_energy (cohesion, J/m^2) must be >= 0 and finite, got "
                 f"{self.surface_energy}"
             )
+        if not (self.cohesion_energy_density >= 0 and math.isfinite(self.cohesion_energy_density)):
+            raise ConfigError(
+                f"cohesion_energy_density (SJKR cohesion, J/m^3) must be >= 0 and finite, got "
+                f"{self.cohesion_energy_density}"
+            )
+        if self.surface_energy > 0 and self.cohesion_energy_density > 0:
+            raise ConfigError(
+                "give one form of cohesion: surface_energy (JKR, J/m^2) or "
+                "cohesion_energy_density (SJKR, J/m^3), not both"
+            )
+        if self.rolling_model not in ROLLING_MODELS:
+            raise ConfigError(
+                f"rolling_model must be one of {ROLLING_MODELS}, got {self.rolling_model!r}"
+            )
+        if self.rolling_model == "epsd2" and self.rolling_damping_ratio != 0:
+            raise ConfigError(
+                "rolling_model 'epsd2' has no rolling dashpot (LIGGGHTS's epsd2 has none): "
+                f"rolling_damping_ratio must be 0, got {self.rolling_damping_ratio}"
+            )
         for name in ("normal_damping_rate", "shear_damping_rate"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -171,8 +207,8 @@ class LinearContactModel:
             normal_dashpot=self.normal_dashpot,
             shear_dashpot=self.shear_dashpot,
             friction_limit=self.friction_limit,
-            rolling=self.has_rolling_resistance,
-            cohesion=self.has_cohesion,
+            rolling=self.rolling_model if self.has_rolling_resistance else "none",
+            cohesion=self.cohesion_form,
         )
 
     def parameters(self) -> ContactParameters:
@@ -198,14 +234,23 @@ class LinearContactModel:
             rolling_damping_ratio=float(self.rolling_damping_ratio),
             rolling_stiffness_factor=float(self.rolling_stiffness_factor),
             surface_energy=float(self.surface_energy),
+            cohesion_energy_density=float(self.cohesion_energy_density),
         )
 
     @property
     def has_cohesion(self) -> bool:
-        return self.surface_energy > 0.0
+        return self.cohesion_form != "none"
+
+    @property
+    def cohesion_form(self) -> str:
+        """"jkr", "sjkr" or "none" (the law's choice)."""
+        if self.surface_energy > 0.0:
+            return "jkr"
+        return "sjkr" if self.cohesion_energy_density > 0.0 else "none"
 
     def pull_off_force(self, radius_1: float, radius_2: float | None = None) -> float:
-        """JKR pull-off force 1.5 pi Gamma R* (N), R* = R1 R2/(R1 + R2), or R1 on a facet."""
+        """JKR pull-off force 1.5 pi Gamma R* (N), R* = R1 R2/(R1 + R2), or R1 on a facet
+        (0 for SJKR cohesion, which lets go as the overlap closes)."""
         r = radius_1 if radius_2 is None else radius_1 * radius_2 / (radius_1 + radius_2)
         return 1.5 * math.pi * self.surface_energy * r
 

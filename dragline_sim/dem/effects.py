@@ -1,14 +1,28 @@
-"""Contact effects beyond the linear model: type-C rolling resistance and JKR cohesion.
+"""Contact effects beyond the linear model: rolling resistance and cohesion, two forms each.
 
 Each effect is a few pieces (:func:`~dragline_sim.dem.pieces.piece`) that a law composes when
 its model asks for the effect (:mod:`dragline_sim.dem.law`), and a stand-in that returns zeros
 and compiles to nothing when it does not (:func:`no_rolling`, :func:`no_cohesion`).
 
-Rolling resistance (Ai et al. 2011, type C): an elastic-plastic rolling spring with a dashpot;
-its history lives in a table of its own (:data:`~dragline_sim.dem.history.ROLLING_HISTORY`),
-which exists only beside laws that have it. Cohesion (Johnson, Kendall & Roberts 1971): the JKR
-pull-off attraction, ``(p, overlap, radius_1, radius_2) -> F_c`` (N, >= 0), pulling body 1
-towards body 2 along the normal; the loop that applies the law directs it.
+Rolling resistance, an elastic-plastic rolling spring whose history lives in a table of its own
+(:data:`~dragline_sim.dem.history.ROLLING_HISTORY`), which exists only beside laws that have it:
+
+- type C (Ai et al. 2011, :func:`type_c_rolling`): k_r = 2.25 k_n mu_r^2 R*^2, capped at
+  mu_r R* F_n^l, with a rolling dashpot;
+- LIGGGHTS's ``rolling_friction epsd2`` (:func:`epsd2_rolling`): k_r = k_s R*^2, capped at
+  mu_r R* |F_n| (the total normal force: spring, dashpot and cohesion), no dashpot. The same
+  mu_r gives a far stiffer spring than type C's (k_s / (2.25 k_n mu_r^2): 22 times for
+  k_s = k_n / 2.5 and mu_r = 0.1), which mobilises the full moment sooner; so a coefficient
+  calibrated in LIGGGHTS means the same here only in this form.
+
+Cohesion, ``(p, overlap, radius_1, radius_2) -> F_c`` (N, >= 0), pulling body 1 towards body 2
+along the normal while they overlap (the loop that applies the law directs it):
+
+- JKR pull-off (Johnson, Kendall & Roberts 1971, :func:`jkr_attraction`): 1.5 pi Gamma R*,
+  constant;
+- contact-area cohesion (:func:`sjkr_attraction`, LIGGGHTS's ``cohesion sjkr``, EDEM's
+  "linear cohesion"): a cohesion energy density k_c (J/m^3) times the area of the circle in
+  which the two surfaces intersect, so it grows with the overlap.
 """
 
 from __future__ import annotations
@@ -63,14 +77,15 @@ def release_rolling_spring(p, kn, radius_1, radius_2, rolling, row):
 
 
 @piece
-def type_c_rolling(p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
+def type_c_rolling(p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
                    mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
     """Type-C rolling resistance of one contact; updates row ``row`` of ``rolling``.
 
-    fn_linear: linear normal force (N, >= 0; without one the row is released); kn: normal
-    stiffness (N/m); (nx, ny, nz): unit normal; (wx, wy, wz): angular velocity of body 1
-    relative to body 2 (rad/s), whose part about the normal (twisting) is left free; rolling
-    radius R_r = R* and inertia I_r from the bodies (:mod:`~dragline_sim.dem.pieces`).
+    fn_linear: linear normal force (N, >= 0; without one the row is released); fn_total: the
+    total normal force (not used by type C); kn: normal stiffness (N/m); (nx, ny, nz): unit
+    normal; (wx, wy, wz): angular velocity of body 1 relative to body 2 (rad/s), whose part
+    about the normal (twisting) is left free; rolling radius R_r = R* and inertia I_r from the
+    bodies (:mod:`~dragline_sim.dem.pieces`).
 
     Spring: M^k += -k_r dtheta_r, capped at the full mobilisation moment M_m = mu_r R_r F_n^l
     (Ai et al. eq. 11-14). Dashpot: M^d = -eta_r 2 sqrt(I_r k_r) omega_r while the spring is
@@ -159,8 +174,75 @@ def type_c_rolling_energy(p, kn, radius_1, radius_2, rolling, row):
 
 
 @piece
-def no_rolling(p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1, mass_2,
-               inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
+def epsd2_stiffness(ks, rolling_radius):
+    """k_r = k_s R_r^2 (N m/rad), LIGGGHTS's epsd2 (``kr = kt reff^2``)."""
+    return ks * rolling_radius * rolling_radius
+
+
+@piece
+def epsd2_rolling(p, ks, fn_total, nx, ny, nz, wx, wy, wz, radius_1, radius_2, rolling, row, dt):
+    """LIGGGHTS 3.8's ``rolling_friction epsd2`` for one contact; updates row ``row``.
+
+    ks: shear stiffness (N/m); fn_total: the total normal force (N: spring, dashpot and
+    cohesion, the ``Fn`` LIGGGHTS's rolling model reads); (nx, ny, nz): unit normal; (wx, wy,
+    wz): spin of body 1 relative to body 2 (rad/s), its twisting part left free; rolling radius
+    R_r = R* (R1 against a facet, as LIGGGHTS's walls).
+
+    Spring: M += -k_r omega_r dt with k_r = k_s R_r^2 (:func:`epsd2_stiffness`), the last
+    step's moment kept as it is (not turned into the current contact plane, as LIGGGHTS);
+    capped at mu_r R_r |F_n|. No dashpot (LIGGGHTS's epsd2 has none). Returns (mx, my, mz,
+    plastic_work, 0.0), the moment on body 1 (body 2 takes minus it) and the work the cap
+    dissipated (J, >= 0), booked as slip like type C's.
+    """
+    rolling_radius = effective_radius(radius_1, radius_2)
+    kr = epsd2_stiffness(ks, rolling_radius)
+    wn = wx * nx + wy * ny + wz * nz
+    dthx, dthy, dthz = (wx - wn * nx) * dt, (wy - wn * ny) * dt, (wz - wn * nz) * dt
+    old_x, old_y = rolling[row, R_SPRING], rolling[row, R_SPRING + 1]
+    old_z = rolling[row, R_SPRING + 2]
+    mx, my, mz = old_x - kr * dthx, old_y - kr * dthy, old_z - kr * dthz
+    limit = p.rolling_friction * rolling_radius * abs(fn_total)
+    trial2 = mx * mx + my * my + mz * mz
+    plastic_work = 0.0
+    if trial2 > limit * limit:
+        s = limit / math.sqrt(trial2)
+        mx, my, mz = mx * s, my * s, mz * s
+        if kr > 0.0:
+            px = dthx + (mx - old_x) / kr
+            py = dthy + (my - old_y) / kr
+            pz = dthz + (mz - old_z) / kr
+            plastic_work = -0.5 * ((old_x + mx) * px + (old_y + my) * py + (old_z + mz) * pz)
+    rolling[row, R_SPRING] = mx
+    rolling[row, R_SPRING + 1] = my
+    rolling[row, R_SPRING + 2] = mz
+    return mx, my, mz, plastic_work, 0.0
+
+
+@piece
+def epsd2_rolling_energy(ks, radius_1, radius_2, rolling, row):
+    """Energy (J) in the epsd2 rolling spring: |M|^2 / 2 k_r."""
+    kr = epsd2_stiffness(ks, effective_radius(radius_1, radius_2))
+    if not kr > 0.0:
+        return 0.0
+    mx, my, mz = rolling[row, R_SPRING], rolling[row, R_SPRING + 1], rolling[row, R_SPRING + 2]
+    return 0.5 * (mx * mx + my * my + mz * mz) / kr
+
+
+@piece
+def release_epsd2_spring(ks, radius_1, radius_2, rolling, row):
+    """Clear the rolling row of a contact that carries no load; returns the energy the spring
+    held (J), booked as slip."""
+    if not rolling_row_loaded(rolling, row):
+        return 0.0
+    released = epsd2_rolling_energy(ks, radius_1, radius_2, rolling, row)
+    for f in range(N_ROLLING):
+        rolling[row, f] = 0.0
+    return released
+
+
+@piece
+def no_rolling(p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
+               mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
     """A law without rolling resistance: no moment, no work."""
     return 0.0, 0.0, 0.0, 0.0, 0.0
 
@@ -201,3 +283,51 @@ def jkr_energy(p, overlap, radius_1, radius_2):
 def no_cohesion(p, overlap, radius_1, radius_2):
     """A law without cohesion: no attraction, no potential."""
     return 0.0
+
+
+# --- cohesion on the contact area (LIGGGHTS's sjkr) ----------------------------------------------
+
+
+@piece
+def contact_area(overlap, radius_1, radius_2):
+    """Area (m^2) of the circle in which the surfaces of two overlapping spheres intersect:
+    pi (S^2 - d^2)(d^2 - Q^2) / 4 d^2 with d = S - overlap the centre distance, S = R1 + R2,
+    Q = R1 - R2; against a facet (R2 = inf), pi (R1^2 - d^2) with d = R1 - overlap the distance
+    from the centre to the facet. (LIGGGHTS's ``cohesion_model_sjkr.h`` uses the same two.)"""
+    if math.isinf(radius_2):
+        d = radius_1 - overlap
+        return math.pi * (radius_1 * radius_1 - d * d)
+    s = radius_1 + radius_2
+    q = radius_1 - radius_2
+    d = s - overlap
+    return 0.25 * math.pi * (s * s - d * d) * (d * d - q * q) / (d * d)
+
+
+@piece
+def sjkr_attraction(p, overlap, radius_1, radius_2):
+    """F_c = k_c A (N): the cohesion energy density k_c = p.cohesion_energy_density (J/m^3)
+    times the contact area A (:func:`contact_area`), while the bodies overlap."""
+    if not overlap > 0.0:
+        return 0.0
+    return p.cohesion_energy_density * contact_area(overlap, radius_1, radius_2)
+
+
+@piece
+def sjkr_energy(p, overlap, radius_1, radius_2):
+    """Potential (J, <= 0) of the attraction at ``overlap`` delta: -k_c times the integral of A
+    over the overlap, in closed form: pi delta^2 (3 (S^2 - Q^2) - 4 S delta + delta^2) /
+    12 (S - delta) for two spheres, pi (R1 delta^2 - delta^3 / 3) against a facet (written in
+    delta, so that no large terms cancel for small overlaps)."""
+    if not overlap > 0.0:
+        return 0.0
+    delta = overlap
+    if math.isinf(radius_2):
+        integral = math.pi * delta * delta * (radius_1 - delta / 3.0)
+    else:
+        s = radius_1 + radius_2
+        four_r1r2 = 4.0 * radius_1 * radius_2  # S^2 - Q^2
+        integral = (
+            math.pi * delta * delta * (3.0 * four_r1r2 - 4.0 * s * delta + delta * delta)
+            / (12.0 * (s - delta))
+        )
+    return -p.cohesion_energy_density * integral

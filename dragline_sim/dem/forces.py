@@ -137,7 +137,7 @@ def pair_forces_for(law: ContactLaw) -> Callable:
                     - lj * (wj0 * ny - wj1 * nx)
                     - li * (wi0 * ny - wi1 * nx)
                 )
-                fx, fy, fz, slip, dashpot, fn_linear, kn = touch(
+                fx, fy, fz, slip, dashpot, fn_linear, fn_total, kn = touch(
                     overlap, nx, ny, nz, vx, vy, vz, ri, rj, mass[i], mass[j], p_ball,
                     history, p, dt,
                 )  # fmt: skip
@@ -164,8 +164,9 @@ def pair_forces_for(law: ContactLaw) -> Callable:
                     e_moment_slip += release_moment(p_ball, kn, ri, rj, rolling, p)
                 elif moments:
                     mx, my, mz, moment_slip, moment_dashpot = moment(
-                        p_ball, fn_linear, kn, nx, ny, nz, wi0 - wj0, wi1 - wj1, wi2 - wj2, ri,
-                        rj, mass[i], mass[j], inertia[i], inertia[j], rolling, p, dt,
+                        p_ball, fn_linear, fn_total, kn, nx, ny, nz, wi0 - wj0, wi1 - wj1,
+                        wi2 - wj2, ri, rj, mass[i], mass[j], inertia[i], inertia[j], rolling, p,
+                        dt,
                     )  # fmt: skip
                     mix += mx
                     miy += my
@@ -549,7 +550,7 @@ def facet_forces_for(selection: LawSelection) -> Callable:
                     for d in range(3):
                         slot_force[i, k, d] = 0.0
                     continue
-                fx, fy, fz, slip, dashpot, fn_linear, kn = touch(
+                fx, fy, fz, slip, dashpot, fn_linear, fn_total, kn = touch(
                     variant, overlap, nx, ny, nz, vx, vy, vz, r, math.inf, mass[i], math.inf, p,
                     hist, k, dt,
                 )  # fmt: skip
@@ -562,12 +563,15 @@ def facet_forces_for(selection: LawSelection) -> Callable:
                 e_slip += slip
                 e_dashpot += dashpot
                 e_boundary += (fx * bx + fy * by + fz * bz) * dt
-                if attraction:  # towards the facet
+                if attraction:  # towards the facet; the body takes minus it too (below)
                     pull = law_attraction(variant, p, overlap, r, math.inf)
                     force[i, 0] += pull * nx
                     force[i, 1] += pull * ny
                     force[i, 2] += pull * nz
                     e_boundary += pull * (nx * bx + ny * by + nz * bz) * dt
+                    fx += pull * nx
+                    fy += pull * ny
+                    fz += pull * nz
                 if moments and not fn_linear > 0.0:  # no normal force: nothing to resist
                     e_slip += release_moment(variant, p, kn, r, math.inf, roll, k)
                 elif moments:
@@ -577,8 +581,9 @@ def facet_forces_for(selection: LawSelection) -> Callable:
                         sw1 = mesh_spin[body - n_planes, 1]
                         sw2 = mesh_spin[body - n_planes, 2]
                     mx, my, mz, moment_slip, moment_dashpot = moment(
-                        variant, p, fn_linear, kn, nx, ny, nz, w0 - sw0, w1 - sw1, w2 - sw2, r,
-                        math.inf, mass[i], math.inf, inertia[i], math.inf, roll, k, dt,
+                        variant, p, fn_linear, fn_total, kn, nx, ny, nz, w0 - sw0, w1 - sw1,
+                        w2 - sw2, r, math.inf, mass[i], math.inf, inertia[i], math.inf, roll, k,
+                        dt,
                     )  # fmt: skip
                     torque[i, 0] += mx
                     torque[i, 1] += my
@@ -586,7 +591,8 @@ def facet_forces_for(selection: LawSelection) -> Callable:
                     e_slip += moment_slip
                     e_dashpot += moment_dashpot
                     e_boundary += (mx * sw0 + my * sw1 + mz * sw2) * dt
-                # the body takes minus the contact force (not the attraction, as before issue 22)
+                # the body takes minus the contact force and the attraction (before issue 21 it
+                # took no attraction: a cohesive bed's pull on a wall, a blade, a servo was lost)
                 slot_force[i, k, 0] = -fx
                 slot_force[i, k, 1] = -fy
                 slot_force[i, k, 2] = -fz

@@ -57,13 +57,18 @@ from numba import njit
 
 from dragline_sim.dem.contact import LawChoices
 from dragline_sim.dem.effects import (
+    epsd2_rolling,
+    epsd2_rolling_energy,
     jkr_attraction,
     jkr_energy,
     no_cohesion,
     no_rolling,
     no_rolling_energy,
     no_rolling_release,
+    release_epsd2_spring,
     release_rolling_spring,
+    sjkr_attraction,
+    sjkr_energy,
     type_c_rolling,
     type_c_rolling_energy,
 )
@@ -141,9 +146,11 @@ def compose_law(choices: LawChoices) -> ContactLaw:
     normal_dashpot = NORMAL_DASHPOTS[choices.normal_dashpot]
     friction_limit = FRICTION_LIMITS[choices.friction_limit]
     shear_dashpot = SHEAR_DASHPOTS[choices.shear_dashpot]
-    rolling_release = release_rolling_spring if choices.rolling else no_rolling_release
-    rolling_energy = type_c_rolling_energy if choices.rolling else no_rolling_energy
-    attraction_energy = jkr_energy if choices.cohesion else no_cohesion
+    attraction, attraction_energy = COHESIONS[choices.cohesion]
+    if choices.rolling == "epsd2":  # its pieces take k_s: close them over the law's stiffness
+        rolling_moment, rolling_release, rolling_energy = _epsd2_functions(choices.stiffness)
+    else:
+        rolling_moment, rolling_release, rolling_energy = ROLLINGS[choices.rolling]
 
     def touch(overlap, nx, ny, nz, vx, vy, vz, radius_1, radius_2, mass_1, mass_2, p, history,
               row, dt):  # fmt: skip
@@ -158,7 +165,9 @@ def compose_law(choices: LawChoices) -> ContactLaw:
             history, row, nx, ny, nz, tx, ty, tz, alpha, ks, dt
         )
         fn_dashpot = normal_dashpot(p, mc, kn, approach_speed, fn_linear)
-        slip_limit = friction_limit(p, fn_linear, fn_dashpot)
+        # the attraction counts in the total normal force (minus: it pulls), as in LIGGGHTS
+        fn_rest = fn_dashpot - attraction(p, overlap, radius_1, radius_2)
+        slip_limit = friction_limit(p, fn_linear, fn_rest)
         sx, sy, sz, sliding, slip_work = shear_spring(
             sx, sy, sz, old_sx, old_sy, old_sz, dsx, dsy, dsz, slip_limit, ks, history, row
         )
@@ -169,7 +178,7 @@ def compose_law(choices: LawChoices) -> ContactLaw:
         fx = -fn_linear * nx + sx + dx
         fy = -fn_linear * ny + sy + dy
         fz = -fn_linear * nz + sz + dz
-        return fx, fy, fz, slip_work, dashpot_work, fn_linear, kn
+        return fx, fy, fz, slip_work, dashpot_work, fn_linear, fn_linear + fn_rest, kn
 
     def part(p, history, rolling_history, row, overlap, radius_1, radius_2):
         history[row, H_OVERLAP] = overlap
@@ -203,14 +212,55 @@ def compose_law(choices: LawChoices) -> ContactLaw:
     return ContactLaw(
         choices=choices,
         touch=_compile(touch, f"{name}.touch"),
-        moment=type_c_rolling if choices.rolling else no_rolling,
+        moment=rolling_moment,
         release_moment=rolling_release,
-        attraction=jkr_attraction if choices.cohesion else no_cohesion,
+        attraction=attraction,
         part=_compile(part, f"{name}.part"),
         idle=_compile(idle, f"{name}.idle"),
         stored_energy=_compile(stored_energy, f"{name}.stored_energy"),
-        has_moment=choices.rolling,
-        has_attraction=choices.cohesion,
+        has_moment=choices.rolling != "none",
+        has_attraction=choices.cohesion != "none",
+    )
+
+
+# each form of an effect: its pieces (cohesion: attraction, energy; rolling: moment, release,
+# energy), keyed by the LawChoices value that names it
+COHESIONS = {
+    "none": (no_cohesion, no_cohesion),
+    "jkr": (jkr_attraction, jkr_energy),
+    "sjkr": (sjkr_attraction, sjkr_energy),
+}
+ROLLINGS = {
+    "none": (no_rolling, no_rolling_release, no_rolling_energy),
+    "type_c": (type_c_rolling, release_rolling_spring, type_c_rolling_energy),
+}
+
+
+@functools.cache
+def _epsd2_functions(stiffness_choice: str) -> tuple[Callable, Callable, Callable]:
+    """The epsd2 rolling pieces with the law's moment interface, reading k_s from the law's
+    stiffness piece (``STIFFNESSES[stiffness_choice]``)."""
+    stiffness = STIFFNESSES[stiffness_choice]
+
+    def moment(p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
+               mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
+        _, ks = stiffness(p, radius_1, radius_2)
+        return epsd2_rolling(p, ks, fn_total, nx, ny, nz, wx, wy, wz, radius_1, radius_2,
+                             rolling, row, dt)  # fmt: skip
+
+    def release(p, kn, radius_1, radius_2, rolling, row):
+        _, ks = stiffness(p, radius_1, radius_2)
+        return release_epsd2_spring(ks, radius_1, radius_2, rolling, row)
+
+    def energy(p, kn, radius_1, radius_2, rolling, row):
+        _, ks = stiffness(p, radius_1, radius_2)
+        return epsd2_rolling_energy(ks, radius_1, radius_2, rolling, row)
+
+    name = f"epsd2[{stiffness_choice}]"
+    return (
+        _compile(moment, f"{name}.moment"),
+        _compile(release, f"{name}.release"),
+        _compile(energy, f"{name}.energy"),
     )
 
 
@@ -260,10 +310,11 @@ def _only(law_touch, law_moment, law_release_moment, law_attraction, law_part,
         return law_touch(overlap, nx, ny, nz, vx, vy, vz, radius_1, radius_2, mass_1, mass_2,
                          p, history, row, dt)  # fmt: skip
 
-    def moment(variant, p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
-               mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
-        return law_moment(p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
-                          mass_2, inertia_1, inertia_2, rolling, row, dt)  # fmt: skip
+    def moment(variant, p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2,
+               mass_1, mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
+        return law_moment(p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1,
+                          radius_2, mass_1, mass_2, inertia_1, inertia_2, rolling, row,
+                          dt)  # fmt: skip
 
     def release_moment(variant, p, kn, radius_1, radius_2, rolling, row):
         return law_release_moment(p, kn, radius_1, radius_2, rolling, row)
@@ -293,14 +344,15 @@ def _first_or_rest(first: tuple, rest: tuple) -> tuple:
         return rest_touch(variant - 1, overlap, nx, ny, nz, vx, vy, vz, radius_1, radius_2,
                           mass_1, mass_2, p, history, row, dt)  # fmt: skip
 
-    def moment(variant, p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2, mass_1,
-               mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
+    def moment(variant, p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2,
+               mass_1, mass_2, inertia_1, inertia_2, rolling, row, dt):  # fmt: skip
         if variant == 0:
-            return first_moment(p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1, radius_2,
-                                mass_1, mass_2, inertia_1, inertia_2, rolling, row, dt)  # fmt: skip
-        return rest_moment(variant - 1, p, fn_linear, kn, nx, ny, nz, wx, wy, wz, radius_1,
-                           radius_2, mass_1, mass_2, inertia_1, inertia_2, rolling, row,
-                           dt)  # fmt: skip
+            return first_moment(p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz, radius_1,
+                                radius_2, mass_1, mass_2, inertia_1, inertia_2, rolling, row,
+                                dt)  # fmt: skip
+        return rest_moment(variant - 1, p, fn_linear, fn_total, kn, nx, ny, nz, wx, wy, wz,
+                           radius_1, radius_2, mass_1, mass_2, inertia_1, inertia_2, rolling,
+                           row, dt)  # fmt: skip
 
     def release_moment(variant, p, kn, radius_1, radius_2, rolling, row):
         if variant == 0:

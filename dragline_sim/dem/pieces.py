@@ -80,6 +80,7 @@ class ContactParameters(NamedTuple):
     rolling_damping_ratio: float  # eta_r (-)
     rolling_stiffness_factor: float  # k_r = factor k_n mu_r^2 R_r^2
     surface_energy: float  # Gamma (J/m^2), JKR cohesion
+    cohesion_energy_density: float  # k_c (J/m^3), contact-area (SJKR) cohesion
 
 
 N_PARAMETERS = len(ContactParameters._fields)
@@ -91,7 +92,7 @@ def read_parameters(row):
     (A named tuple passed from Python costs the dispatcher 4 us a call to type; a row 0.6.)"""
     return ContactParameters(
         row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8], row[9],
-        row[10], row[11], row[12],
+        row[10], row[11], row[12], row[13],
     )  # fmt: skip
 
 
@@ -406,7 +407,8 @@ def linear_friction_limit(p, fn_linear, fn_dashpot):
 @piece
 def total_friction_limit(p, fn_linear, fn_dashpot):
     """F_s^mu = mu |F_n^l + F_n^d|, on the total normal force (LIGGGHTS's ``tangential
-    history``)."""
+    history``). A law with cohesion passes F_n^d minus the attraction, as LIGGGHTS, which adds
+    its cohesion to the normal force before the tangential model reads it."""
     return p.friction * abs(fn_linear + fn_dashpot)
 
 

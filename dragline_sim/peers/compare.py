@@ -56,6 +56,9 @@ class ComparisonSetup:
     seed: int = 0
     spatial_sort_every: int = 0  # the engine's particle re-ordering (Simulation's option)
     shuffle: bool = False  # start both codes from the lattice's rows in random order
+    rolling_friction: float = 0.0  # mu_r, LIGGGHTS's epsd2 (the engine's rolling_model "epsd2")
+    rolling_model: str = "epsd2"  # the engine's form; "type_c" to compare the definitions
+    cohesion_energy_density: float = 0.0  # k_c (J/m^3), LIGGGHTS's sjkr (the engine's too)
 
     @property
     def width(self) -> float:
@@ -76,6 +79,9 @@ class ComparisonSetup:
             friction=self.friction,
             shear_dashpot="slip_cut",
             friction_limit="total",
+            rolling_friction=self.rolling_friction,
+            rolling_model=self.rolling_model,
+            cohesion_energy_density=self.cohesion_energy_density,
         )
 
     def liggghts_contact(self) -> liggghts.LiggghtsContact:
@@ -85,6 +91,8 @@ class ComparisonSetup:
             gamma_n_per_s=self.normal_damping_rate,
             gamma_t_per_s=self.shear_damping_rate,
             friction=self.friction,
+            rolling_friction=self.rolling_friction,
+            cohesion_energy_density=self.cohesion_energy_density,
         )
 
 
@@ -248,6 +256,38 @@ def liggghts_blade(
     run = liggghts.run_liggghts(script, workdir, ranks=ranks)
     t, force = liggghts.read_blade_force(workdir / "blade_force.txt")
     return t, force, run
+
+
+def compare_blade(
+    setup: ComparisonSetup, position: np.ndarray, bed_top: float, workdir: Path,
+    windows: int = 20, ranks: int = 2,
+) -> dict:  # fmt: skip
+    """Push the blade through the bed ``position`` (both codes from it, no contact history)
+    with ``setup``'s law, effects included; returns the engine's and LIGGGHTS's window means
+    of the blade force ((K, 3) each, N), the window end times (s), the mean drag of each
+    (:func:`mean_drag_force`) and the engine's wall time (s)."""
+    blade = _blade(setup, bed_top)
+    started = time.perf_counter()
+    times, engine_force = engine_blade(setup, position, blade, windows)
+    engine_s = time.perf_counter() - started
+    _, lig_force, run = liggghts_blade(setup, position, blade, Path(workdir), windows, ranks)
+    return {
+        "time_s": times,
+        "engine_force_N": engine_force,
+        "liggghts_force_N": lig_force,
+        "engine_drag_N": mean_drag_force(engine_force),
+        "liggghts_drag_N": mean_drag_force(lig_force),
+        "engine_wall_s": engine_s,
+        "liggghts_loop_s": run.wall_time_s,
+    }
+
+
+def window_ratios(result: dict) -> np.ndarray:
+    """Engine over LIGGGHTS horizontal blade force per window, over the second half of the push
+    (the first windows hold the blade's entry, a few particles)."""
+    engine, lig = result["engine_force_N"][:, 0], result["liggghts_force_N"][:, 0]
+    half = len(engine) // 2
+    return engine[half:] / lig[half:]
 
 
 def mean_drag_force(force: np.ndarray) -> float:

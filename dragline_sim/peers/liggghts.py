@@ -8,7 +8,8 @@ through it (:func:`blade_script`), :func:`run_liggghts` runs the deck, and
 Units are SI throughout (m, kg, s, N). Atom type 1 is every particle, type 2 every wall (the
 five box planes and the blade), so particle-particle and particle-wall contacts can carry
 different coefficients. The contact law is ``pair_style gran model hooke/stiffness tangential
-history`` with ``absolute_damping off``; see :class:`LiggghtsContact` and
+history`` with ``absolute_damping off``, optionally with ``cohesion sjkr`` and ``rolling_friction
+epsd2``; see :class:`LiggghtsContact` and
 ``docs/liggghts_contact_mapping.md`` for what it computes and how it maps to our engine.
 """
 
@@ -96,6 +97,12 @@ class LiggghtsContact:
         tangential_damping: LIGGGHTS ``tangential_damping`` switch (default on).
         limit_force: LIGGGHTS ``limitForce``: clip an attractive total normal force to 0
             (default off, as in our engine).
+        rolling_friction: mu_r of ``rolling_friction epsd2`` (``property/global
+            coefficientRollingFriction``); 0: none. Our equivalent: ``rolling_friction=mu_r,
+            rolling_model="epsd2"``.
+        cohesion_energy_density: k_c of ``cohesion sjkr`` (``property/global
+            cohesionEnergyDensity``), J/m^3; 0: none. Our equivalent:
+            ``cohesion_energy_density=k_c``.
     """
 
     kn_N_per_m: float
@@ -105,12 +112,16 @@ class LiggghtsContact:
     friction: float
     tangential_damping: bool = True
     limit_force: bool = False
+    rolling_friction: float = 0.0
+    cohesion_energy_density: float = 0.0
 
     def __post_init__(self) -> None:
         if self.kn_N_per_m <= 0.0 or self.kt_N_per_m < 0.0:
             raise ValueError(f"need kn > 0 and kt >= 0, got {self.kn_N_per_m}, {self.kt_N_per_m}")
         if self.gamma_n_per_s < 0.0 or self.gamma_t_per_s < 0.0 or self.friction < 0.0:
             raise ValueError("damping rates and friction must be non-negative")
+        if not (self.rolling_friction >= 0.0 and self.cohesion_energy_density >= 0.0):
+            raise ValueError("rolling friction and cohesion energy density must be >= 0")
 
     @classmethod
     def from_engine(
@@ -145,7 +156,7 @@ class LiggghtsContact:
         return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))
 
     def model_keywords(self) -> str:
-        """Model keywords for ``pair_style gran`` and ``fix wall/gran`` (same law for both)."""
+        """Model switches for ``pair_style gran`` and ``fix wall/gran`` (same for both)."""
         onoff = {True: "on", False: "off"}
         return (
             f"absolute_damping off tangential_damping {onoff[self.tangential_damping]} "
@@ -289,6 +300,7 @@ def _header(
         raise ValueError("need dt_s > 0, neighbor_skin_m > 0 and ranks >= 1")
     if contact.model_keywords() != wall_contact.model_keywords():
         raise ValueError("LIGGGHTS needs the same model switches for particles and walls")
+    model = _model(contact, wall_contact)
 
     def pair_matrix(name: str, field: str) -> str:
         # 2 x 2 matrix over (particle, wall) types, row-major: 1-1, 1-2, 2-1, 2-2.
@@ -308,8 +320,12 @@ def _header(
         pair_matrix("gammat", "gamma_t_per_s"),
         pair_matrix("coefficientFriction", "friction"),
     ]
+    if "rolling_friction" in model:
+        lines.append(pair_matrix("coefficientRollingFriction", "rolling_friction"))
+    if "cohesion" in model:
+        lines.append(pair_matrix("cohesionEnergyDensity", "cohesion_energy_density"))
     lines += [
-        f"pair_style gran model hooke/stiffness tangential history {contact.model_keywords()}",
+        f"pair_style gran {model} {contact.model_keywords()}",
         "pair_coeff * *",
         f"timestep {_f(dt_s)}",
         f"fix gravity all gravity {_f(gravity_m_per_s2)} vector 0.0 0.0 -1.0",
@@ -317,11 +333,23 @@ def _header(
     return lines
 
 
-def _box_walls(box_lo: ArrayLike, box_hi: ArrayLike, contact: LiggghtsContact) -> list[str]:
+def _model(contact: LiggghtsContact, wall_contact: LiggghtsContact) -> str:
+    """``model hooke/stiffness tangential history``, with ``cohesion sjkr`` and ``rolling_friction
+    epsd2`` where either contact kind has them (a kind without gets coefficient 0)."""
+    model = "model hooke/stiffness tangential history"
+    if contact.cohesion_energy_density > 0.0 or wall_contact.cohesion_energy_density > 0.0:
+        model += " cohesion sjkr"
+    if contact.rolling_friction > 0.0 or wall_contact.rolling_friction > 0.0:
+        model += " rolling_friction epsd2"
+    return model
+
+
+def _box_walls(
+    box_lo: ArrayLike, box_hi: ArrayLike, contact: LiggghtsContact, model: str
+) -> list[str]:
     lo, hi = np.asarray(box_lo, dtype=float), np.asarray(box_hi, dtype=float)
     planes = [("floor", "zplane", lo[2]), ("x_lo", "xplane", lo[0]), ("x_hi", "xplane", hi[0])]
     planes += [("y_lo", "yplane", lo[1]), ("y_hi", "yplane", hi[1])]
-    model = "model hooke/stiffness tangential history"
     return [
         f"fix wall_{name} all wall/gran {model} primitive type {WALL_TYPE} {plane} {_f(pos)} "
         f"{contact.model_keywords()}"
@@ -377,7 +405,7 @@ def settle_script(
     lines = _header(
         data_file, contact, wall_contact, dt_s, gravity_m_per_s2, neighbor_skin_m, ranks
     )
-    lines += _box_walls(box_lo, box_hi, wall_contact)
+    lines += _box_walls(box_lo, box_hi, wall_contact, _model(contact, wall_contact))
     trajectory = _dump("trajectory", dump_every, trajectory_dump) if dump_every else []
     lines += ["fix integrate all nve/sphere", "compute rke all erotate/sphere"]
     lines += ["thermo_style custom step atoms ke c_rke", f"thermo {thermo_every}"]
@@ -423,8 +451,8 @@ def blade_script(
     lines = _header(
         data_file, contact, wall_contact, dt_s, gravity_m_per_s2, neighbor_skin_m, ranks
     )
-    lines += _box_walls(box_lo, box_hi, wall_contact)
-    model = "model hooke/stiffness tangential history"
+    model = _model(contact, wall_contact)
+    lines += _box_walls(box_lo, box_hi, wall_contact, model)
     k = int(force_every)
     lines += [
         f"fix blade all mesh/surface/stress file {blade_stl} type {WALL_TYPE}",

@@ -158,7 +158,7 @@ def test_composed_law_equals_the_equations_for_every_mode(name, case, facet) -> 
     contact = law.compose_law(model.choices)
     table = row[None, :].copy()
     r2, m2 = (math.inf, math.inf) if facet else (R2, M2)
-    fx, fy, fz, slip, dashpot, fn, kn = contact.touch(
+    fx, fy, fz, slip, dashpot, fn, fn_total, kn = contact.touch(
         overlap, *n, *v, R1, r2, M1, m2, model.parameters(), table, 0, DT
     )
     force, ref_slip, ref_dashpot, ref_fn, ref_row = _reference_touch(
@@ -197,7 +197,7 @@ def test_rolling_moment_equals_type_c_of_ai_et_al(spin: float, fn: float, facet:
     kn = 4e4
     r2, m2, i2 = (math.inf,) * 3 if facet else (R2, M2, I2)
     mx, my, mz, plastic, dashpot = contact.moment(
-        model.parameters(), fn, kn, *n, *w, R1, r2, M1, m2, I1, i2, rolling, 0, DT
+        model.parameters(), fn, fn, kn, *n, *w, R1, r2, M1, m2, I1, i2, rolling, 0, DT
     )
     moment, ref_plastic, ref_dashpot = _reference_rolling(
         model, fn, kn, n, w, spring, old_dashpot, facet

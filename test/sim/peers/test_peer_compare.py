@@ -14,18 +14,35 @@ from dataclasses import replace
 
 import pytest
 
-from dragline_sim.peers.compare import ComparisonSetup, compare
+from dragline_sim.peers.compare import ComparisonSetup, compare, compare_blade
 
 pytestmark = pytest.mark.skipif(shutil.which("liggghts") is None, reason="needs LIGGGHTS")
+
+SETUP = replace(
+    ComparisonSetup(), particles=3000, settle_steps=30_000, bench_steps=1000,
+    blade_width_fraction=0.5, blade_depth_fraction=0.4,
+)  # fmt: skip
+# an effect in LIGGGHTS's form (rolling_friction epsd2) and the engine's same (rolling_model
+# "epsd2"). SJKR cohesion is compared at rest here (test_peer_liggghts.py); on the blade the two
+# codes still differ (docs/benchmarks.md), so it has no blade test yet.
+EFFECTS = {"rolling": {"rolling_friction": 0.3}}
 
 
 @pytest.fixture(scope="module")
 def figures(tmp_path_factory):
-    setup = replace(
-        ComparisonSetup(), particles=3000, settle_steps=30_000, bench_steps=1000,
-        blade_width_fraction=0.5, blade_depth_fraction=0.4,
-    )  # fmt: skip
-    return compare(setup, tmp_path_factory.mktemp("compare"), log=print)
+    return compare(SETUP, tmp_path_factory.mktemp("compare"), log=print)
+
+
+@pytest.fixture(scope="module")
+def effects(figures, tmp_path_factory):
+    """The blade pushed through the engine's settled bed again in both codes, once per effect."""
+    bed, top = figures["engine_settled_position"], figures["bed_height_engine_m"]
+    workdir = tmp_path_factory.mktemp("effects")
+    out = {}
+    for name, change in EFFECTS.items():
+        out[name] = compare_blade(replace(SETUP, **change), bed, top, workdir / name, windows=4)
+        print(name, out[name]["engine_drag_N"], out[name]["liggghts_drag_N"])
+    return out
 
 
 def test_settled_beds_agree(figures) -> None:
@@ -49,3 +66,16 @@ def test_blade_force_agrees(figures) -> None:
     f_e, f_l = figures["blade_force_engine_N"], figures["blade_force_liggghts_N"]
     assert f_l > 1.0, "the blade met no resistance: the set-up is wrong"
     assert abs(f_e / f_l - 1) < 0.15, (f_e, f_l)
+
+
+@pytest.mark.parametrize("effect", list(EFFECTS))
+def test_blade_force_with_an_effect_agrees(figures, effects, effect: str) -> None:
+    """epsd2 rolling resistance (mu_r = 0.3) in both codes: the blade's mean drag within 15 %
+    (the dry case's CI tolerance, for the same reason; a run on 2026-12-21 gave 1031 N against
+    987 N), and the effect changes it in both, the same way. The full-size figures are in
+    docs/benchmarks.md (bench/dem_effects_vs_liggghts.py)."""
+    result = effects[effect]
+    f_e, f_l = result["engine_drag_N"], result["liggghts_drag_N"]
+    assert abs(f_e / f_l - 1) < 0.15, (f_e, f_l)
+    dry_e, dry_l = figures["blade_force_engine_N"], figures["blade_force_liggghts_N"]
+    assert f_l > 1.1 * dry_l and f_e > 1.1 * dry_e, "the effect changed nothing"

@@ -6,6 +6,7 @@ and are skipped without it. Each real run is small (a few hundred spheres, a few
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from pathlib import Path
@@ -245,6 +246,48 @@ def test_restitution_matches_mass_scaled_dashpot(tmp_path: Path, against: str) -
     _, _, _, v = read_last_dump(tmp_path / "settled.dump")
     rebound = v[-1, 2] - (v[0, 2] if against == "particle" else 0.0)
     assert rebound / speed == pytest.approx(CONTACT.restitution(m_eff), rel=3e-3)
+
+
+@needs_liggghts
+def test_sjkr_sphere_rests_where_the_engine_and_statics_put_it(tmp_path: Path) -> None:
+    """``cohesion sjkr`` against the engine's contact-area cohesion: one sphere on the floor,
+    k_c = 1e5 J/m^3, settles (0.4 s) at the overlap where k_n delta = m g + k_c pi (2 R delta -
+    delta^2) in both codes (the statics is the independent reference; LIGGGHTS printed z =
+    0.00499972595661898 m in a hand-run deck of the same set-up)."""
+    from scipy.optimize import brentq
+
+    from dragline_sim.dem.boundaries import Plane
+    from dragline_sim.dem.contact import LinearContactModel
+    from dragline_sim.dem.engine import Simulation
+
+    k_c = 1.0e5
+    contact = dataclasses.replace(CONTACT, cohesion_energy_density=k_c)
+    write_data_file(
+        tmp_path / "one.data", [[0.02, 0.02, RADIUS]], RADIUS, DENSITY, [0, 0, 0], [0.04] * 3
+    )
+    deck = settle_script(
+        data_file="one.data", box_lo=[0, 0, 0], box_hi=[0.04] * 3, contact=contact, dt_s=DT,
+        steps=20_000,
+    )  # fmt: skip
+    assert "cohesion sjkr" in deck and "cohesionEnergyDensity" in deck
+    run_liggghts(deck, tmp_path)
+    _, position, _, _ = read_last_dump(tmp_path / "settled.dump")
+    kn = CONTACT.kn_N_per_m
+    weight = MASS * 9.81
+    delta = brentq(lambda d: kn * d - weight - k_c * math.pi * (2 * RADIUS * d - d * d), 0, RADIUS)
+    sim = Simulation(
+        [[0.02, 0.02, RADIUS]], RADIUS, DENSITY,
+        ball_model=LinearContactModel(
+            normal_stiffness=kn, shear_stiffness=CONTACT.kt_N_per_m,
+            normal_damping_rate=CONTACT.gamma_n_per_s, friction=CONTACT.friction,
+            cohesion_energy_density=k_c,
+        ),
+        planes=[Plane(point=(0, 0, 0), normal=(0, 0, 1), name="floor")], dt=DT,
+    )  # fmt: skip
+    sim.step(20_000)
+    for z in (float(position[0, 2]), float(sim.position[0, 2])):
+        assert RADIUS - z == pytest.approx(delta, rel=1e-6)
+    assert delta > 1.06 * weight / kn  # the cohesion is felt
 
 
 @pytest.fixture(scope="module")
