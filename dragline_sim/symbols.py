@@ -16,6 +16,7 @@ beta_s                    shear_damping_ratio     shear critical-damping ratio (
 mu_r                      rolling_friction        rolling resistance coefficient (-), Ai 2011
 eta_r                     rolling_damping_ratio   rolling critical-damping ratio (-), Ai 2011
 Gamma                     surface_energy          cohesion surface energy (J/m^2), JKR pull-off
+k_c                       cohesion_energy_density contact-area (SJKR) cohesion (J/m^3)
 m_c                       contact_mass            m1 m2/(m1+m2) ball-ball, m1 ball-facet (kg)
 U_n                       overlap                 normal overlap, positive in contact (m)
 alpha                     crossing_fraction       part of a step spent in contact, 3.11 (-)
@@ -45,6 +46,7 @@ THESIS_SYMBOLS: dict[str, str] = {
     "mu_r": "rolling_friction",
     "eta_r": "rolling_damping_ratio",
     "Gamma": "surface_energy",
+    "k_c": "cohesion_energy_density",
     "m_c": "contact_mass",
     "U_n": "overlap",
     "alpha": "crossing_fraction",
