@@ -69,6 +69,7 @@ setup(
             "stereo_ranging = dragline_perception.loop_models:StereoRangingModel",
             "newlands_payload = dragline_sim.loop.newlands_model:NewlandsPayloadModel",
             "triaxial_friction = dragline_sim.loop.triaxial_model:TriaxialFrictionModel",
+            "dem_tool_force = dragline_sim.loop.tool_force_model:ToolForceModel",
         ],
         "dragline.loop_examples": [
             "stereo_ranging = dragline_perception.loop_survey:write_example_survey",

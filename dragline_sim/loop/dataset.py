@@ -38,6 +38,7 @@ import numpy as np
 
 from dragline_sim.errors import ConfigError
 from dragline_sim.files import OutputNameError, check_output_name, write_csv_rows, write_text
+from dragline_sim.loop.tool_force_model import MODEL_KEYS as TOOL_FORCE_KEYS
 
 METRICS = ("rmse", "mean_abs_pct")
 #: The fewest rows a dataset may have: one measured value gives a residual (no more).
@@ -63,6 +64,7 @@ MODEL_SETTINGS = {
         "effective_modulus_pa", "friction", "stiffness_ratio", "pressures_pa", "particle_count",
         "seed", "rolling_grid", "friction_grid", "results",
     ),
+    "dem_tool_force": tuple(k for k in TOOL_FORCE_KEYS if k != "name"),
 }  # fmt: skip
 # [model] settings with a physical bound, whichever model reads them: (requirement, test)
 MODEL_BOUNDS = {

@@ -327,7 +327,11 @@ class LoopResult:
             "metric_unit": "%"
             if self.dataset.metric == "mean_abs_pct"
             else self.dataset.outcome.unit,
-            "validation": "leave-one-out" if len(self.dataset) <= 40 else "10-fold",
+            "validation": (
+                "10 contiguous blocks of " + str(self.dataset.order)
+                if getattr(self.model, "holdout", "rows") == "blocks"
+                else "leave-one-out" if len(self.dataset) <= 40 else "10-fold"
+            ),
             "decision_rule": asdict(self.rule) | {"text": self.rule.text()},
             "declared_parameters": {
                 p.name: self.baseline.params[p.name] for p in self.model.declared

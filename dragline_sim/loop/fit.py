@@ -4,7 +4,10 @@ A fit is a bounded least-squares fit (scipy ``least_squares``, trust-region refl
 free parameters (the model's declared ones and those of every effect named) to the rows given,
 from the parameters' initial values and from two more starts inside the bounds; the best is
 kept. Held-out predictions come from refitting with each fold left out: leave-one-out for up
-to ``LOO_MAX_ROWS`` rows, else ten folds.
+to ``LOO_MAX_ROWS`` rows, else ten folds; for a model of a time series (``LoopModel.holdout =
+"blocks"``, rows ordered by the dataset's ``order`` column) ten contiguous blocks of that
+order, so that a held-out row's neighbours in time, whose errors are correlated with its own,
+are held out with it (:func:`holdout_groups`).
 
 **Weights.** When a model declares how its noise scales (``LoopModel.noise_scale``: the
 relative standard deviation ``s_i`` of each row), residuals are standardised, ``z_i = r_i /
@@ -187,9 +190,35 @@ def fit(
     return Fit(effects, params, prediction, best_total, len(observed), len(free))
 
 
-def folds(n: int, seed: int = 0) -> list[np.ndarray]:
-    """Held-out index sets: one row each (leave-one-out) up to LOO_MAX_ROWS, else ten folds of
-    a fixed shuffle."""
+def contiguous_blocks(order: np.ndarray, count: int = FOLDS) -> np.ndarray:
+    """Block number (n,) of each row: the rows sorted by ``order`` (stable) cut into ``count``
+    contiguous runs of nearly equal length (as many as rows, if fewer)."""
+    order = np.asarray(order, dtype=float)
+    blocks = np.empty(len(order), dtype=int)
+    ranked = np.argsort(order, kind="stable")
+    for number, part in enumerate(np.array_split(ranked, min(count, len(order)))):
+        blocks[part] = number
+    return blocks
+
+
+def holdout_groups(model: LoopModel, data: MeasuredDataset) -> np.ndarray | None:
+    """The blocks a time-series model's rows are held out in (``model.holdout == "blocks"``),
+    by the dataset's ``order`` column; ``None`` for models whose rows are held out alone."""
+    if getattr(model, "holdout", "rows") != "blocks":
+        return None
+    if data.order is None:
+        raise ConfigError(
+            f"model {model.name} holds out contiguous blocks of time: dataset {data.name} must "
+            "name its time column in [dataset] order"
+        )
+    return contiguous_blocks(data.table[data.order])
+
+
+def folds(n: int, seed: int = 0, groups: np.ndarray | None = None) -> list[np.ndarray]:
+    """Held-out index sets: one per group when ``groups`` (n,) is given; else one row each
+    (leave-one-out) up to LOO_MAX_ROWS, else ten folds of a fixed shuffle."""
+    if groups is not None:
+        return [np.flatnonzero(groups == g) for g in np.unique(groups)]
     if n <= LOO_MAX_ROWS:
         return [np.array([i]) for i in range(n)]
     order = np.random.default_rng(seed).permutation(n)
@@ -216,7 +245,7 @@ def held_out_predictions(
         return prediction
     s = np.ones(n) if scale is None else np.asarray(scale, float)
     everything = np.arange(n)
-    for test in folds(n):
+    for test in folds(n, groups=holdout_groups(model, data)):
         train = np.setdiff1d(everything, test)
         trained = fit(model, data.subset(train), effects, scale=s[train], loss=loss, start=start)
         prediction[test] = _predict(

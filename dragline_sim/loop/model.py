@@ -88,6 +88,9 @@ class LoopModel(ABC):
     description: str = ""
     declared: tuple[Parameter, ...] = ()
     effects: tuple[Effect, ...] = ()
+    #: "rows": each row is held out alone (independent measurements); "blocks": a time series,
+    #: held out in contiguous blocks of the dataset's order column (loop.fit.holdout_groups)
+    holdout: str = "rows"
 
     def effect(self, name: str) -> Effect:
         for e in self.effects:

@@ -15,6 +15,7 @@ from dragline_sim.loop.fit import (
     Loss,
     fit,
     held_out_predictions,
+    holdout_groups,
     robust_sigma,
     standardised,
 )
@@ -55,11 +56,17 @@ class Scorer:
         return float(100.0 * np.mean(np.sqrt(q)) / np.mean(np.abs(self.data.observed)))
 
     def evaluate(self, model: LoopModel, effects: Effects):
-        """(in-sample fit, held-out predictions, held-out error, per-row held-out losses)"""
+        """(in-sample fit, held-out predictions, held-out error, held-out losses): per row, or,
+        for a model held out in blocks of time (:func:`~dragline_sim.loop.fit.holdout_groups`),
+        the mean of each block's rows, so that the Wilcoxon test compares independent units."""
         fitted = fit(model, self.data, effects, scale=self.scale, loss=self.loss)
         held = held_out_predictions(model, self.data, effects, scale=self.scale, loss=self.loss,
                                     start=fitted.params)  # fmt: skip
-        return fitted, held, self.error(held), self.losses(held)
+        losses = self.losses(held)
+        groups = holdout_groups(model, self.data)
+        if groups is not None:
+            losses = np.array([np.mean(losses[groups == g]) for g in np.unique(groups)])
+        return fitted, held, self.error(held), losses
 
 
 def robust_loss(model, data, scale, names, rule) -> Loss:
