@@ -52,6 +52,7 @@ class LawChoices:
     friction_limit: str = "linear"  # mu F_n^l (PFC, 3.12) | "total": mu |F_n^l + F_n^d|
     rolling: str = "none"  # | "type_c" (Ai et al. 2011) | "epsd2" (LIGGGHTS's form)
     cohesion: str = "none"  # | "jkr" pull-off attraction | "sjkr" on the contact area
+    cohesion_reduces_friction: bool = False  # the attraction counts in friction_limit "total"
 
     @property
     def key(self) -> str:
@@ -59,6 +60,7 @@ class LawChoices:
         parts = [self.stiffness, self.normal_spring, self.normal_dashpot, self.shear_dashpot,
                  self.friction_limit]  # fmt: skip
         parts += [_EFFECT_KEYS[self.rolling], _EFFECT_KEYS[self.cohesion]]
+        parts += ["reduced"] if self.cohesion_reduces_friction else []
         return "-".join(part for part in parts if part)
 
 
@@ -84,8 +86,10 @@ class LinearContactModel:
     Dashpot coefficient: c = 2 beta sqrt(m_c k) + gamma m_c (beta: critical-damping ratio;
     gamma: damping rate in 1/s, to match codes that scale damping by mass). The Coulomb limit
     acts on the linear normal force as in PFC (eq. 3.12), or on the total normal force with
-    ``friction_limit="total"``, as LIGGGHTS's ``tangential history`` model does (with
-    cohesion, LIGGGHTS's total includes the attraction, and so does ours).
+    ``friction_limit="total"``, as LIGGGHTS's ``tangential history`` model does. With cohesion,
+    LIGGGHTS's total leaves the attraction out unless ``tangential_reduce on``; ours too unless
+    ``cohesion_reduces_friction`` (then the total limit and epsd2's cap are on the normal force
+    less the attraction).
 
     Rolling resistance (``rolling_friction`` mu_r > 0) takes one of two forms
     (``rolling_model``): ``"type_c"`` (Ai et al. 2011: k_r = ``rolling_stiffness_factor`` k_n
@@ -115,6 +119,7 @@ class LinearContactModel:
     rolling_model: str = "type_c"  # "type_c" | "epsd2" (LIGGGHTS's form)
     surface_energy: float = 0.0  # Gamma (J/m^2): JKR cohesion (pull_off_force); 0 = none
     cohesion_energy_density: float = 0.0  # k_c (J/m^3): contact-area (SJKR) cohesion; 0 = none
+    cohesion_reduces_friction: bool = False  # LIGGGHTS's tangential_reduce (default off there)
 
     def __post_init__(self) -> None:
         by_modulus = self.effective_modulus is not None
@@ -209,6 +214,8 @@ class LinearContactModel:
             friction_limit=self.friction_limit,
             rolling=self.rolling_model if self.has_rolling_resistance else "none",
             cohesion=self.cohesion_form,
+            cohesion_reduces_friction=bool(self.cohesion_reduces_friction)
+            and self.has_cohesion,
         )
 
     def parameters(self) -> ContactParameters:

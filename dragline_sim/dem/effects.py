@@ -10,7 +10,8 @@ Rolling resistance, an elastic-plastic rolling spring whose history lives in a t
 - type C (Ai et al. 2011, :func:`type_c_rolling`): k_r = 2.25 k_n mu_r^2 R*^2, capped at
   mu_r R* F_n^l, with a rolling dashpot;
 - LIGGGHTS's ``rolling_friction epsd2`` (:func:`epsd2_rolling`): k_r = k_s R*^2, capped at
-  mu_r R* |F_n| (the total normal force: spring, dashpot and cohesion), no dashpot. The same
+  mu_r R* |F_n| (the total normal force: spring and dashpot, and the cohesion with
+  ``cohesion_reduces_friction``, LIGGGHTS's ``tangential_reduce``), no dashpot. The same
   mu_r gives a far stiffer spring than type C's (k_s / (2.25 k_n mu_r^2): 22 times for
   k_s = k_n / 2.5 and mu_r = 0.1), which mobilises the full moment sooner; so a coefficient
   calibrated in LIGGGHTS means the same here only in this form.
@@ -183,10 +184,11 @@ def epsd2_stiffness(ks, rolling_radius):
 def epsd2_rolling(p, ks, fn_total, nx, ny, nz, wx, wy, wz, radius_1, radius_2, rolling, row, dt):
     """LIGGGHTS 3.8's ``rolling_friction epsd2`` for one contact; updates row ``row``.
 
-    ks: shear stiffness (N/m); fn_total: the total normal force (N: spring, dashpot and
-    cohesion, the ``Fn`` LIGGGHTS's rolling model reads); (nx, ny, nz): unit normal; (wx, wy,
-    wz): spin of body 1 relative to body 2 (rad/s), its twisting part left free; rolling radius
-    R_r = R* (R1 against a facet, as LIGGGHTS's walls).
+    ks: shear stiffness (N/m); fn_total: the total normal force (N: spring and dashpot, the
+    ``Fn`` LIGGGHTS's rolling model reads; less the attraction with tangential_reduce); (nx,
+    ny, nz): unit normal; (wx, wy, wz): spin of body 1 relative to body 2 (rad/s), its
+    twisting part left free; rolling radius R_r = R* (R1 against a facet, as LIGGGHTS's
+    walls).
 
     Spring: M += -k_r omega_r dt with k_r = k_s R_r^2 (:func:`epsd2_stiffness`), the last
     step's moment kept as it is (not turned into the current contact plane, as LIGGGHTS);

@@ -147,6 +147,7 @@ def compose_law(choices: LawChoices) -> ContactLaw:
     friction_limit = FRICTION_LIMITS[choices.friction_limit]
     shear_dashpot = SHEAR_DASHPOTS[choices.shear_dashpot]
     attraction, attraction_energy = COHESIONS[choices.cohesion]
+    reduced = choices.cohesion_reduces_friction  # compile-time: LIGGGHTS's tangential_reduce
     if choices.rolling == "epsd2":  # its pieces take k_s: close them over the law's stiffness
         rolling_moment, rolling_release, rolling_energy = _epsd2_functions(choices.stiffness)
     else:
@@ -165,8 +166,9 @@ def compose_law(choices: LawChoices) -> ContactLaw:
             history, row, nx, ny, nz, tx, ty, tz, alpha, ks, dt
         )
         fn_dashpot = normal_dashpot(p, mc, kn, approach_speed, fn_linear)
-        # the attraction counts in the total normal force (minus: it pulls), as in LIGGGHTS
-        fn_rest = fn_dashpot - attraction(p, overlap, radius_1, radius_2)
+        fn_rest = fn_dashpot
+        if reduced:  # the attraction counts in the normal force the limits read (it pulls)
+            fn_rest = fn_dashpot - attraction(p, overlap, radius_1, radius_2)
         slip_limit = friction_limit(p, fn_linear, fn_rest)
         sx, sy, sz, sliding, slip_work = shear_spring(
             sx, sy, sz, old_sx, old_sy, old_sz, dsx, dsy, dsz, slip_limit, ks, history, row

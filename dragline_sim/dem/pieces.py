@@ -407,8 +407,8 @@ def linear_friction_limit(p, fn_linear, fn_dashpot):
 @piece
 def total_friction_limit(p, fn_linear, fn_dashpot):
     """F_s^mu = mu |F_n^l + F_n^d|, on the total normal force (LIGGGHTS's ``tangential
-    history``). A law with cohesion passes F_n^d minus the attraction, as LIGGGHTS, which adds
-    its cohesion to the normal force before the tangential model reads it."""
+    history``). A law with ``cohesion_reduces_friction`` passes F_n^d minus the attraction, as
+    LIGGGHTS does with ``tangential_reduce on`` (off by default there and here)."""
     return p.friction * abs(fn_linear + fn_dashpot)
 
 

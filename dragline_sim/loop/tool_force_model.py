@@ -61,15 +61,37 @@ log = logging.getLogger(__name__)
 
 BED_COLUMNS = ("id", "x", "y", "z", "radius", "vx", "vy", "vz", "wx", "wy", "wz")
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
-#: effect -> (parameter, unit, what it changes, default grid of values beside the declared one)
+#: effect -> (parameter, unit, what it changes, default grid of values beside the declared one,
+#: what else it changes that a force record of the tool may not show)
 EFFECTS = {
-    "rolling_resistance": ("rolling_friction", "-", "rolling resistance mu_r", (0.1, 0.2, 0.4)),
-    "cohesion": ("cohesion_energy_density", "J/m^3", "SJKR cohesion k_c", (1e5, 3e5, 1e6)),
-    "jkr_cohesion": ("surface_energy", "J/m^2", "JKR cohesion Gamma", (0.5, 1.0, 2.0)),
-    "contact_friction": ("friction", "-", "particle sliding friction mu", None),
-    "stiffness": ("stiffness_factor", "-", "all spring stiffnesses times", (0.5, 2.0)),
-    "damping": ("damping_factor", "-", "all dashpots times", (0.5, 2.0)),
-}
+    "rolling_resistance": (
+        "rolling_friction", "-", "rolling resistance mu_r", (0.1, 0.2, 0.4),
+        "the bed's surface after the pass (a steeper heap before the tool) and the angle of "
+        "repose of a poured heap",
+    ),
+    "cohesion": (
+        "cohesion_energy_density", "J/m^3", "SJKR cohesion k_c", (1e5, 3e5, 1e6),
+        "the bed's tensile strength (a pull-off or slump test: dry grains have none) and "
+        "material carried on the tool",
+    ),
+    "jkr_cohesion": (
+        "surface_energy", "J/m^2", "JKR cohesion Gamma", (0.5, 1.0, 2.0),
+        "the bed's tensile strength (a pull-off or slump test) and material carried on the tool",
+    ),
+    "contact_friction": (
+        "friction", "-", "particle sliding friction mu", None,
+        "the bed's shear strength at zero normal stress in a shear-box test (none without "
+        "cohesion) and its angle of repose",
+    ),
+    "stiffness": (
+        "stiffness_factor", "-", "all spring stiffnesses times", (0.5, 2.0),
+        "the force's rise at the start of the push and the bed's settlement under its weight",
+    ),
+    "damping": (
+        "damping_factor", "-", "all dashpots times", (0.5, 2.0),
+        "the force's fluctuation in time and the restitution of a grain dropped on the bed",
+    ),
+}  # fmt: skip
 MODEL_KEYS = (
     "name", "particles", "density_kg_per_m3", "box_lo_m", "box_hi_m", "dt_s",
     "gravity_m_per_s2", "time_column", "force_component", "contact", "wall_contact", "tool",
@@ -287,7 +309,7 @@ class ToolForceModel(LoopModel):
         self.grids: dict[str, list[float]] = {}
         changes = {}
         for name in offered:
-            parameter, _, _, default = EFFECTS[name]
+            parameter, _, _, default, _ = EFFECTS[name]
             start = self._declared_value(name)
             grid = config.get(f"{name}_grid", default)
             if grid is None:  # contact friction: +- around the declared mu
@@ -341,7 +363,7 @@ class ToolForceModel(LoopModel):
                 (Parameter(EFFECTS[name][0], self._declared_value(name),
                            min(self.grids[name]), max(self.grids[name]),
                            EFFECTS[name][1]),),  # fmt: skip
-                observable="the vertical tool force and the bed's surface after the pass",
+                observable=EFFECTS[name][4],
             )
             for name in offered
         )

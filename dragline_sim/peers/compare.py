@@ -59,6 +59,7 @@ class ComparisonSetup:
     rolling_friction: float = 0.0  # mu_r, LIGGGHTS's epsd2 (the engine's rolling_model "epsd2")
     rolling_model: str = "epsd2"  # the engine's form; "type_c" to compare the definitions
     cohesion_energy_density: float = 0.0  # k_c (J/m^3), LIGGGHTS's sjkr (the engine's too)
+    tangential_reduce: bool = False  # sjkr's tangential_reduce (cohesion_reduces_friction)
 
     @property
     def width(self) -> float:
@@ -82,6 +83,7 @@ class ComparisonSetup:
             rolling_friction=self.rolling_friction,
             rolling_model=self.rolling_model,
             cohesion_energy_density=self.cohesion_energy_density,
+            cohesion_reduces_friction=self.tangential_reduce,
         )
 
     def liggghts_contact(self) -> liggghts.LiggghtsContact:
@@ -93,6 +95,7 @@ class ComparisonSetup:
             friction=self.friction,
             rolling_friction=self.rolling_friction,
             cohesion_energy_density=self.cohesion_energy_density,
+            tangential_reduce=self.tangential_reduce,
         )
 
 

@@ -103,6 +103,9 @@ class LiggghtsContact:
         cohesion_energy_density: k_c of ``cohesion sjkr`` (``property/global
             cohesionEnergyDensity``), J/m^3; 0: none. Our equivalent:
             ``cohesion_energy_density=k_c``.
+        tangential_reduce: sjkr's ``tangential_reduce``: the tangential and rolling models read
+            the normal force less the cohesion (default off, in LIGGGHTS as here). Our
+            equivalent: ``cohesion_reduces_friction``. Written only with cohesion.
     """
 
     kn_N_per_m: float
@@ -114,6 +117,7 @@ class LiggghtsContact:
     limit_force: bool = False
     rolling_friction: float = 0.0
     cohesion_energy_density: float = 0.0
+    tangential_reduce: bool = False
 
     def __post_init__(self) -> None:
         if self.kn_N_per_m <= 0.0 or self.kt_N_per_m < 0.0:
@@ -158,9 +162,12 @@ class LiggghtsContact:
     def model_keywords(self) -> str:
         """Model switches for ``pair_style gran`` and ``fix wall/gran`` (same for both)."""
         onoff = {True: "on", False: "off"}
+        reduce = ""
+        if self.cohesion_energy_density > 0.0:
+            reduce = f" tangential_reduce {onoff[self.tangential_reduce]}"
         return (
             f"absolute_damping off tangential_damping {onoff[self.tangential_damping]} "
-            f"limitForce {onoff[self.limit_force]}"
+            f"limitForce {onoff[self.limit_force]}{reduce}"
         )
 
 

@@ -15,7 +15,11 @@ References, independent of the engine:
   the contact and the rolling spring (solved with scipy's matrix exponential); type C's
   spring (2.25 k_n mu_r^2 R^2) would give another motion;
 - epsd2 limit mu_r R |F_n|: a sphere rolling on a level plane under the full moment stops
-  after 0.7 v0^2 / (mu_r g), as for type C (the normal force at rest is the weight either way).
+  after 0.7 v0^2 / (mu_r g), as for type C (the normal force at rest is the weight either way);
+- the Coulomb limit of a sliding cohesive pair, with and without the attraction in the normal
+  force it reads (LIGGGHTS's sjkr ``tangential_reduce``, off by default: a bed that LIGGGHTS
+  settled for 0.1 s under k_c = 1e6 J/m^3 sank 63.5 um with it off and 148.0 um with it on,
+  the engine's with it counted 147.5 um, in a scratch run of 2026-12-21).
 """
 
 from __future__ import annotations
@@ -252,3 +256,29 @@ def test_each_form_is_its_own_law() -> None:
     assert len(keys) == 4
     # the forms that were the only ones keep their names (cache entries, run digests)
     assert LinearContactModel(**base, surface_energy=1.0).choices.key.endswith("rolling-cohesion")
+
+
+@pytest.mark.parametrize("reduced", [False, True])
+def test_the_friction_limit_reads_the_cohesion_only_when_asked(reduced: bool) -> None:
+    """A sliding pair under SJKR cohesion: the Coulomb force is mu |F_n^l + F_n^d| (LIGGGHTS's
+    default, ``tangential_reduce off``) or mu |F_n^l + F_n^d - F_c| (``tangential_reduce on``,
+    our ``cohesion_reduces_friction``)."""
+    from dragline_sim.dem import history, law
+
+    r, kn, k_c, mu, overlap = 0.005, 5.0e4, 1.0e6, 0.5, 1e-5
+    model = LinearContactModel(
+        normal_stiffness=kn, shear_stiffness=2e4, friction=mu, friction_limit="total",
+        shear_dashpot="slip_cut", cohesion_energy_density=k_c, cohesion_reduces_friction=reduced,
+    )  # fmt: skip
+    contact = law.compose_law(model.choices)
+    table = history.CONTACT_HISTORY.new(1)
+    mass = DENSITY * 4.0 / 3.0 * math.pi * r**3
+    fx, fy, _, slip, _, fn, fn_total, _ = contact.touch(
+        overlap, 0.0, 0.0, 1.0, 10.0, 0.0, 0.0, r, r, mass, mass, model.parameters(), table, 0,
+        1e-4,
+    )  # fmt: skip
+    attraction = k_c * contact_area.py_func(overlap, r, r)
+    expected_normal = kn * overlap - (attraction if reduced else 0.0)
+    assert fn == pytest.approx(kn * overlap) and fn_total == pytest.approx(expected_normal)
+    assert math.hypot(fx, fy) == pytest.approx(mu * expected_normal, rel=1e-9)
+    assert slip > 0.0

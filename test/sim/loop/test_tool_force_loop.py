@@ -3,9 +3,9 @@ nobody declared (issue 21).
 
 LIGGGHTS settles 1,500 spheres and pushes a flat blade through that bed, once dry (the
 control) and once each with an effect the dataset's declaration leaves out: ``rolling_friction
-epsd2`` (mu_r = 0.2), ``cohesion sjkr`` weak (k_c = 1e5 J/m^3, a few per cent of the force) and
-strong (1e6). The ``dem_tool_force`` model reruns the declared (dry) set-up in this engine, and
-each candidate effect on a small DEM grid. References: the effects put into LIGGGHTS's decks
+epsd2`` (mu_r = 0.2), ``cohesion sjkr`` weak (k_c = 1e5 J/m^3) and strong (1e6). The
+``dem_tool_force`` model reruns the declared (dry) set-up in this engine, and each candidate
+effect on a small DEM grid. References: the effects put into LIGGGHTS's decks
 (dragline_sim/peers/tool_force_record.py keeps them, under each dataset's ``liggghts/``).
 """
 
@@ -78,14 +78,18 @@ def test_rolling_friction_is_named_and_sized_within_25_percent(verdicts) -> None
 
 
 @needs_liggghts
-def test_cohesion_gives_no_false_attribution(verdicts) -> None:
-    """Weak cohesion: nothing named. Strong cohesion: not named as rolling resistance (nor as
-    anything: the engine's SJKR cohesion does not yet reproduce LIGGGHTS's on a blade,
-    docs/benchmarks.md, so the verdict leaves the residual unexplained)."""
-    weak, _ = verdicts["weak_cohesion"]
-    assert weak["chosen_effects"] == [], weak["verdict"]
+def test_cohesion_is_named_as_cohesion_or_not_at_all(verdicts) -> None:
+    """Strong cohesion: named as cohesion (not as rolling resistance), k_c within 25 %; where
+    another candidate fits as well, the verdict says "indistinguishable" and which measurement
+    would separate them. Weak cohesion: no false attribution (nothing, or cohesion). A run of
+    2026-12-21 printed k_c = 8.09e5 (indistinguishable from contact friction) and 8.20e4."""
     strong, _ = verdicts["strong_cohesion"]
-    assert "rolling_resistance" not in strong["chosen_effects"], strong["verdict"]
+    assert strong["chosen_effects"] == ["cohesion"], strong["verdict"]
+    assert strong["effect_parameters"]["cohesion_energy_density"] == pytest.approx(1e6, rel=0.25)
+    if "indistinguishable" in strong["verdict"]:
+        assert "tensile strength" in strong["verdict"]
+    weak, _ = verdicts["weak_cohesion"]
+    assert set(weak["chosen_effects"]) <= {"cohesion"}, weak["verdict"]
 
 
 @needs_liggghts

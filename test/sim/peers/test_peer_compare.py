@@ -22,10 +22,8 @@ SETUP = replace(
     ComparisonSetup(), particles=3000, settle_steps=30_000, bench_steps=1000,
     blade_width_fraction=0.5, blade_depth_fraction=0.4,
 )  # fmt: skip
-# an effect in LIGGGHTS's form (rolling_friction epsd2) and the engine's same (rolling_model
-# "epsd2"). SJKR cohesion is compared at rest here (test_peer_liggghts.py); on the blade the two
-# codes still differ (docs/benchmarks.md), so it has no blade test yet.
-EFFECTS = {"rolling": {"rolling_friction": 0.3}}
+# the effects in LIGGGHTS's forms (rolling_friction epsd2, cohesion sjkr) and the engine's same
+EFFECTS = {"rolling": {"rolling_friction": 0.3}, "cohesion": {"cohesion_energy_density": 1.0e6}}
 
 
 @pytest.fixture(scope="module")
@@ -70,10 +68,13 @@ def test_blade_force_agrees(figures) -> None:
 
 @pytest.mark.parametrize("effect", list(EFFECTS))
 def test_blade_force_with_an_effect_agrees(figures, effects, effect: str) -> None:
-    """epsd2 rolling resistance (mu_r = 0.3) in both codes: the blade's mean drag within 15 %
-    (the dry case's CI tolerance, for the same reason; a run on 2026-12-21 gave 1031 N against
-    987 N), and the effect changes it in both, the same way. The full-size figures are in
-    docs/benchmarks.md (bench/dem_effects_vs_liggghts.py)."""
+    """epsd2 rolling resistance (mu_r = 0.3) and sjkr cohesion (k_c = 1e6 J/m^3) in both codes:
+    the blade's mean drag within 15 % (the dry case's CI tolerance, for the same reason; runs
+    on 2026-12-21 gave 1031 N against 987 N, and 147.7 N against 136.8 N), and the effect
+    changes it in both, the same way. (With the attraction counted in the friction limit, as
+    LIGGGHTS does only with ``tangential_reduce on``, the cohesive drag was 0.78 of
+    LIGGGHTS's.) The full-size figures are in docs/benchmarks.md
+    (bench/dem_effects_vs_liggghts.py)."""
     result = effects[effect]
     f_e, f_l = result["engine_drag_N"], result["liggghts_drag_N"]
     assert abs(f_e / f_l - 1) < 0.15, (f_e, f_l)
