@@ -266,6 +266,9 @@ class ToolForceModel(LoopModel):
 
         particles = here(need_setting(config, "particles", self.name))
         tool["mesh"] = str(here(tool["mesh"]))
+        for what, path in (("particles", particles), ("tool mesh", Path(tool["mesh"]))):
+            if not path.is_file():
+                raise ConfigError(f"model {self.name}: the {what} file {path} does not exist")
         self.time_column = config.get("time_column", "t_s")
         component = config.get("force_component", "x")
         if component not in COMPONENTS:
@@ -280,7 +283,11 @@ class ToolForceModel(LoopModel):
         wall_contact = config.get("wall_contact")
         ball, _ = contact_models(contact, wall_contact, {})  # checks the tables now
         self.declared_friction = ball.friction
+        from dragline_sim.dem.contact import ROLLING_MODELS
+
         self.rolling_model = config.get("rolling_model", "epsd2")
+        if self.rolling_model not in ROLLING_MODELS:
+            raise ConfigError(f"model {self.name}: rolling_model must be one of {ROLLING_MODELS}")
         offered = list(config.get("effects", list(EFFECTS)))
         for name in offered:
             if name not in EFFECTS:

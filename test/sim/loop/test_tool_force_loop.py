@@ -109,14 +109,23 @@ def test_blocks_are_contiguous_in_the_order_column() -> None:
     assert [sorted(order[f]) for f in held] == [[0.1, 0.2], [0.3, 0.4], [0.5, 0.6]]
 
 
+TOOL = {"mesh": "b.stl", "velocity_m_per_s": [0.1, 0.0, 0.0], "travel_s": 1.0}
+
+
 @pytest.mark.parametrize(
     ("config", "match"),
     [
         ({"particles": "bed.csv", "tol": 1}, "unknown setting"),
         ({"particles": "bed.csv"}, "needs 'tool'"),
         ({"particles": "bed.csv", "tool": {"mesh": "b.stl", "speed": 1}}, r"unknown \[model.tool"),
+        ({"particles": "bed.csv", "tool": TOOL}, "particles file .* does not exist"),
+        ({"particles": "bed.csv", "tool": TOOL, "contact": {"normal_stiffness": 1e4},
+          "rolling_model": "cdt"}, "rolling_model"),
     ],
 )
 def test_bad_declarations_are_refused_before_any_run(tmp_path, config, match) -> None:
+    if config.get("rolling_model"):  # the files exist: the bad value is what is refused
+        (tmp_path / "bed.csv").write_text("id\n")
+        (tmp_path / "b.stl").write_text("solid\nendsolid\n")
     with pytest.raises(ConfigError, match=match):
         ToolForceModel(config, np.array([0.1, 0.2]), tmp_path, progress=False)
