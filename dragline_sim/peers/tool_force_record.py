@@ -3,15 +3,18 @@
 A "measured" record made by another code from a declared set-up: LIGGGHTS settles a bed (the
 comparison set-up of :mod:`dragline_sim.peers.compare`, dry), then pushes the flat blade through
 it with an effect the declaration may leave out (``rolling_friction epsd2``, ``cohesion sjkr``).
-The folder gets what a lab would hand over: ``bed.csv`` (the settled bed, at rest, no contact
-history), ``blade.stl``, ``forces.csv`` (the blade force averaged over each window, ``t_s`` the
-window's end since the blade started) and ``dataset.toml`` declaring the dry set-up for the
-``dem_tool_force`` model; the LIGGGHTS decks and logs stay in ``liggghts/`` so the data can be
-remade. Used by the loop's tests (CI-sized) and by ``docs/reports/loop``.
+The folder gets what a lab would hand over: the settled bed (``bed.csv``, at rest, no contact
+history: :func:`settle_bed` writes it, and the dataset names it where it is), ``blade.stl``,
+``forces.csv`` (the blade force averaged over each window, ``t_s`` the window's end since the
+blade started) and ``dataset.toml`` declaring the dry set-up for the ``dem_tool_force`` model;
+the LIGGGHTS decks and logs stay in ``liggghts/`` so the data can be remade (the dumps and
+data files there are large: the generator remakes them). Used by the loop's tests (CI-sized)
+and by ``bench/tool_force_loop.py`` (``docs/reports/loop``).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -77,8 +80,8 @@ def make_record(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     position, radius = _read_bed(Path(bed_csv))
-    if Path(bed_csv).resolve() != (folder / "bed.csv").resolve():
-        shutil.copyfile(bed_csv, folder / "bed.csv")
+    # the dataset names the bed where it is (datasets of one bed share one file)
+    particles = Path(os.path.relpath(Path(bed_csv).resolve(), folder.resolve())).as_posix()
     hidden = replace(setup, rolling_friction=rolling_friction,
                      cohesion_energy_density=cohesion_energy_density)  # fmt: skip
     blade = _blade(setup, bed_height(position, radius))
@@ -108,7 +111,7 @@ t_s = {{ unit = "s", description = "end of the window, time since the blade star
 
 [model]
 name = "dem_tool_force"
-particles = "bed.csv"
+particles = "{particles}"
 density_kg_per_m3 = {setup.density_kg_per_m3!r}
 box_lo_m = {[float(v) for v in lo]}
 box_hi_m = {[float(v) for v in hi]}
