@@ -71,11 +71,13 @@ class DecisionRule:
         if self.loss not in ("squared", "huber"):
             raise ConfigError(f"loss must be 'squared' or 'huber', got {self.loss!r}")
 
-    def text(self) -> str:
+    def text(self, units: str = "per-row") -> str:
+        """The rule in words; ``units``: what the Wilcoxon test pairs ("per-row", or
+        "per-block" for a model held out in blocks of time)."""
         return (
             f"effects are added one at a time (forward selection); one is added only if its "
             f"held-out error is at least {self.min_improvement:.0%} below the step before's, "
-            f"its AICc at least {self.min_aicc_drop:g} lower, and its per-row held-out losses "
+            f"its AICc at least {self.min_aicc_drop:g} lower, and its {units} held-out losses "
             f"lower by a one-sided Wilcoxon signed-rank test at p < {self.alpha:g} / (number "
             "of candidates tried so far); among those, the lowest held-out error wins, and a "
             f"runner-up it does not beat (Wilcoxon p >= {self.alpha:g}) is reported as "
@@ -314,6 +316,11 @@ class LoopResult:
 
     # --- figures ----------------------------------------------------------------------------
 
+    def rule_text(self) -> str:
+        """The decision rule in words, saying what this model's Wilcoxon test pairs."""
+        blocks = getattr(self.model, "holdout", "rows") == "blocks"
+        return self.rule.text("per-block (mean over each held-out block)" if blocks else "per-row")
+
     def figures(self) -> dict:
         chosen_names = {
             p.name for e in self.chosen_effects for p in self.model.effect(e).parameters
@@ -332,7 +339,7 @@ class LoopResult:
                 if getattr(self.model, "holdout", "rows") == "blocks"
                 else "leave-one-out" if len(self.dataset) <= 40 else "10-fold"
             ),
-            "decision_rule": asdict(self.rule) | {"text": self.rule.text()},
+            "decision_rule": asdict(self.rule) | {"text": self.rule_text()},
             "declared_parameters": {
                 p.name: self.baseline.params[p.name] for p in self.model.declared
             },

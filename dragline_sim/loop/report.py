@@ -182,7 +182,7 @@ def write_report(folder: str | Path, result: LoopResult) -> dict:
         + ("; Huber loss" if result.rule.loss == "huber" else "")
         + ").",
         "",
-        f"Decision rule: {result.rule.text()}.",
+        f"Decision rule: {result.rule_text()}.",
         "",
     ]
     extra = figures.get("model_figures") or {}
