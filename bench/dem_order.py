@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         figures[f"liggghts_rest_{ranks}rank"] = rate
         say(f"LIGGGHTS at rest, {ranks} rank(s): {rate:.3g} particle-steps/s")
 
-    blade = peers._blade(setup, float(peers.bed_figures(bed, np.full(len(bed), setup.radius_m),
+    blade = peers.flat_blade(setup, float(peers.bed_figures(bed, np.full(len(bed), setup.radius_m),
                                                         setup)["bed_height_m"]))  # fmt: skip
     travel = (args.steps + 0.5) * setup.blade_speed_m_per_s * setup.dt_s / setup.width
     blade_setup = replace(setup, blade_travel_fraction=travel)  # LIGGGHTS pushes --steps steps

@@ -279,6 +279,11 @@ class ToolForceModel(LoopModel):
             raise ConfigError(f"model {self.name}: row times must be distinct and positive")
         if self.times[-1] > float(tool["travel_s"]) + 1e-12:
             raise ConfigError(f"model {self.name}: rows after the tool's travel_s")
+        dt = float(need_setting(config, "dt_s", self.name))
+        if not dt > 0 or np.any(np.diff(np.round(np.concatenate([[0.0], self.times]) / dt)) < 1):
+            raise ConfigError(
+                f"model {self.name}: each row's window must hold at least one step dt_s = {dt} s"
+            )
         contact = dict(need_setting(config, "contact", self.name))
         wall_contact = config.get("wall_contact")
         ball, _ = contact_models(contact, wall_contact, {})  # checks the tables now
@@ -301,7 +306,7 @@ class ToolForceModel(LoopModel):
             "density_kg_per_m3": float(need_setting(config, "density_kg_per_m3", self.name)),
             "box_lo_m": [float(v) for v in need_setting(config, "box_lo_m", self.name)],
             "box_hi_m": [float(v) for v in need_setting(config, "box_hi_m", self.name)],
-            "dt_s": float(need_setting(config, "dt_s", self.name)),
+            "dt_s": dt,
             "gravity_m_per_s2": [float(v) for v in config.get("gravity_m_per_s2", [0, 0, -9.81])],
             "contact": contact,
             "wall_contact": wall_contact,

@@ -190,7 +190,8 @@ def liggghts_run(
     return final, run
 
 
-def _blade(setup: ComparisonSetup, bed_top: float) -> liggghts.FlatBlade:
+def flat_blade(setup: ComparisonSetup, bed_top: float) -> liggghts.FlatBlade:
+    """The comparison's blade for a bed whose surface is at ``bed_top`` (m)."""
     w = setup.width
     depth = setup.blade_depth_fraction * bed_top
     return liggghts.FlatBlade(
@@ -269,7 +270,7 @@ def compare_blade(
     with ``setup``'s law, effects included; returns the engine's and LIGGGHTS's window means
     of the blade force ((K, 3) each, N), the window end times (s), the mean drag of each
     (:func:`mean_drag_force`) and the engine's wall time (s)."""
-    blade = _blade(setup, bed_top)
+    blade = flat_blade(setup, bed_top)
     started = time.perf_counter()
     times, engine_force = engine_blade(setup, position, blade, windows)
     engine_s = time.perf_counter() - started
@@ -328,7 +329,7 @@ def compare(setup: ComparisonSetup, workdir: Path, progress: bool = False, log=p
         f"2 ranks {rates[2]:.3g} particle-steps/s"
     )
 
-    blade = _blade(setup, engine_bed["bed_height_m"])
+    blade = flat_blade(setup, engine_bed["bed_height_m"])
     _, engine_force = engine_blade(setup, sim.position, blade)
     _, lig_force, _ = liggghts_blade(setup, sim.position, blade, workdir / "blade")
     engine_drag, lig_drag = mean_drag_force(engine_force), mean_drag_force(lig_force)

@@ -15,17 +15,17 @@ and by ``bench/tool_force_loop.py`` (``docs/reports/loop``).
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from dragline_sim.dem.analysis import bed_height
-from dragline_sim.files import write_csv_rows, write_text
+from dragline_sim.files import write_bytes, write_csv_rows, write_text
+from dragline_sim.loop.tool_force_model import read_bed
 from dragline_sim.peers.compare import (
     ComparisonSetup,
-    _blade,
+    flat_blade,
     initial_bed,
     liggghts_blade,
     liggghts_run,
@@ -48,11 +48,6 @@ def settle_bed(setup: ComparisonSetup, folder: Path, ranks: int = 2) -> Path:
     return path
 
 
-def _read_bed(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    table = np.loadtxt(path, delimiter=",", skiprows=1)
-    return table[:, 1:4], table[:, 4]
-
-
 def _contact_toml(setup: ComparisonSetup) -> str:
     m = replace(setup, rolling_friction=0.0, cohesion_energy_density=0.0).engine_model()
     keys = ("normal_stiffness", "shear_stiffness", "normal_damping_rate", "shear_damping_rate",
@@ -69,6 +64,7 @@ def make_record(
     *,
     rolling_friction: float = 0.0,
     cohesion_energy_density: float = 0.0,
+    density_kg_per_m3: float | None = None,
     windows: int = 20,
     ranks: int = 2,
     name: str = "liggghts_blade",
@@ -76,18 +72,23 @@ def make_record(
 ) -> Path:
     """LIGGGHTS pushes the blade through ``bed_csv`` with the given effects; writes the dataset
     (the declared set-up: ``setup``'s dry law) into ``folder``; returns ``dataset.toml``.
-    ``model_extra``: more ``[model]`` lines (TOML), e.g. the effects offered and their grids."""
+    ``model_extra``: more ``[model]`` lines (TOML), e.g. the effects offered and their grids;
+    ``density_kg_per_m3``: the grains' true density in LIGGGHTS's run (the declaration keeps
+    ``setup``'s), an effect no candidate of the model represents."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    position, radius = _read_bed(Path(bed_csv))
+    bed = read_bed(Path(bed_csv))  # the reader the dem_tool_force model uses
+    position, radius = np.column_stack([bed["x"], bed["y"], bed["z"]]), bed["radius"]
     # the dataset names the bed where it is (datasets of one bed share one file)
     particles = Path(os.path.relpath(Path(bed_csv).resolve(), folder.resolve())).as_posix()
     hidden = replace(setup, rolling_friction=rolling_friction,
                      cohesion_energy_density=cohesion_energy_density)  # fmt: skip
-    blade = _blade(setup, bed_height(position, radius))
+    if density_kg_per_m3 is not None:
+        hidden = replace(hidden, density_kg_per_m3=density_kg_per_m3)
+    blade = flat_blade(setup, bed_height(position, radius))
     workdir = folder / "liggghts" / "push"
     t, force, _ = liggghts_blade(hidden, position, blade, workdir, windows, ranks)
-    shutil.copyfile(workdir / "blade.stl", folder / "blade.stl")
+    write_bytes(folder / "blade.stl", (workdir / "blade.stl").read_bytes())
     rows = [[float(a), float(f[0])] for a, f in zip(t, force, strict=True)]
     write_csv_rows(folder / "forces.csv", [["t_s", "fx_N"], *rows])
     lo, hi = setup.box()

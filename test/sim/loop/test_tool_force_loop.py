@@ -41,6 +41,8 @@ HIDDEN = {
     "rolling": {"rolling_friction": 0.2},
     "weak_cohesion": {"cohesion_energy_density": 1.0e5},
     "strong_cohesion": {"cohesion_energy_density": 1.0e6},
+    # not a candidate of the model: the grains are 50 % denser than declared
+    "heavier_grains": {"density_kg_per_m3": 3750.0},
 }
 
 
@@ -93,10 +95,22 @@ def test_cohesion_is_named_as_cohesion_or_not_at_all(verdicts) -> None:
 
 
 @needs_liggghts
+def test_an_effect_outside_the_library_is_left_unexplained(verdicts) -> None:
+    """Grains 50 % denser than declared: no candidate represents that. Whatever the loop adds
+    must be reported as partial, with the structure it leaves named (a run of 2026-12-21 added
+    cohesion, k_c = 5.0e5, "partial, not the cause", indistinguishable from rolling
+    resistance, with a residual bias left)."""
+    figures, _ = verdicts["heavier_grains"]
+    assert figures["unexplained_structure"], figures["verdict"]
+    assert all(status != "cause" for status in figures["effect_status"].values()), figures
+    assert "unexplained" in figures["verdict"].lower() or "partial" in figures["verdict"]
+
+
+@needs_liggghts
 def test_datasets_of_one_declared_set_up_share_their_runs(verdicts) -> None:
     _, first = verdicts["control"]
     assert first["runs_computed"] == first["runs"] == 9
-    for name in ("rolling", "weak_cohesion", "strong_cohesion"):
+    for name in ("rolling", "weak_cohesion", "strong_cohesion", "heavier_grains"):
         _, cache = verdicts[name]
         assert cache["runs_computed"] == 0 and cache["runs_reused"] == cache["runs"], cache
 
@@ -120,11 +134,12 @@ TOOL = {"mesh": "b.stl", "velocity_m_per_s": [0.1, 0.0, 0.0], "travel_s": 1.0}
         ({"particles": "bed.csv", "tool": {"mesh": "b.stl", "speed": 1}}, r"unknown \[model.tool"),
         ({"particles": "bed.csv", "tool": TOOL}, "particles file .* does not exist"),
         ({"particles": "bed.csv", "tool": TOOL, "contact": {"normal_stiffness": 1e4},
-          "rolling_model": "cdt"}, "rolling_model"),
+          "dt_s": 1e-5, "rolling_model": "cdt"}, "rolling_model"),
+        ({"particles": "bed.csv", "tool": TOOL, "dt_s": 0.15}, "at least one step"),
     ],
 )
 def test_bad_declarations_are_refused_before_any_run(tmp_path, config, match) -> None:
-    if config.get("rolling_model"):  # the files exist: the bad value is what is refused
+    if "dt_s" in config:  # the files exist: the bad value is what is refused
         (tmp_path / "bed.csv").write_text("id\n")
         (tmp_path / "b.stl").write_text("solid\nendsolid\n")
     with pytest.raises(ConfigError, match=match):
